@@ -27,7 +27,7 @@ test-slow: install
 	$(PYTEST) -q -m slow
 
 demo: install
-	$(VENV)/bin/pfem run cases/cook_membrane.toml --out results/cook_membrane
+	$(VENV)/bin/pfem run cases/cutting_demo.toml --out results/cutting_demo
 
 lint: install
 	$(VENV)/bin/ruff check .

@@ -26,9 +26,9 @@ import dolfinx_solver  # noqa: F401
 import numpy as np
 
 from pfem_dolfinx import scene as scene_mod
+from pfem_dolfinx.pfem_core import material_for
 from pfem_dolfinx.reference import homogeneous_compression
 from pfem_dolfinx.runner import run_scene
-from pfem_dolfinx.upsetting import material_for
 
 CASE = Path(__file__).resolve().parents[1] / "cases" / "upsetting.toml"
 

@@ -189,6 +189,12 @@ class MechanicsStep:
         self.domain = domain
         self.tolerances = (e_u, e_p, residual_guard)
         self.model = model
+        # absolute residual floor (N per m depth): roundoff of an unloaded body, far below any
+        # load: 1e-12 μ times the body's extent
+        gx = domain.geometry.x[:, :2]
+        lo = domain.comm.allreduce(gx.min(axis=0, initial=np.inf), op=MPI.MIN)
+        hi = domain.comm.allreduce(gx.max(axis=0, initial=-np.inf), op=MPI.MAX)
+        self._f_abs = 1e-12 * float(model.mu) * float(np.max(hi - lo))
         forms = MechanicsForms(domain.comm, stabilization=stabilization) if forms is None else forms
         tdim = domain.topology.dim
         cmap = domain.topology.index_map(tdim)
@@ -396,7 +402,10 @@ class MechanicsStep:
         if it == 0:
             self._f0 = fnorm
             self._x_prev = x.copy()
-            return 0
+            # nothing loads the body (e.g. a tool still approaching): the iterate is the solution
+            return int(PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS) if fnorm == 0.0 else 0
+        if fnorm <= self._f_abs:  # roundoff level of an (almost) unloaded body
+            return int(PETSc.SNES.ConvergedReason.CONVERGED_FNORM_ABS)
         if not np.isfinite(fnorm):
             return int(PETSc.SNES.ConvergedReason.DIVERGED_FNORM_NAN)
         if fnorm <= 1e-10 * self._f0:

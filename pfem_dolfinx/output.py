@@ -57,6 +57,9 @@ class RunOutput:
         scene: The resolved scene; written as ``scene.toml``.
         extra_columns: Case-specific columns appended after the SPEC §8 columns of forces.csv.
         comm: Communicator of the run (rank 0 writes the tabular files).
+        resume_rows: A restart: keep the first ``resume_rows`` rows of the existing forces.csv
+            (the steps of the checkpoint), append to run.log, and let the driver find the
+            checkpoint folder in :attr:`resume`.
     """
 
     def __init__(
@@ -66,6 +69,7 @@ class RunOutput:
         *,
         extra_columns: tuple[str, ...] = (),
         comm: Any = None,
+        resume_rows: int | None = None,
     ) -> None:
         from mpi4py import MPI
 
@@ -81,11 +85,17 @@ class RunOutput:
         self._csv_file: TextIO | None = None
         self._csv: Any = None
         self._handler: logging.Handler | None = None
+        self.resume = self.directory if resume_rows is not None else None
+        kept: list[list[str]] = []
+        if self.root and resume_rows is not None and (self.directory / "forces.csv").is_file():
+            with open(self.directory / "forces.csv", newline="") as fh:
+                kept = list(csv.reader(fh))[1 : resume_rows + 1]
         if self.root:
             self.directory.mkdir(parents=True, exist_ok=True)
             (self.directory / "fields").mkdir(exist_ok=True)
             (self.directory / "scene.toml").write_text(scene_mod.to_toml(scene), encoding="utf-8")
-            self._handler = logging.FileHandler(self.directory / "run.log", mode="w")
+            log_mode = "a" if resume_rows is not None else "w"
+            self._handler = logging.FileHandler(self.directory / "run.log", mode=log_mode)
             self._handler.setFormatter(
                 logging.Formatter("%(asctime)s %(levelname)s %(name)s: %(message)s")
             )
@@ -95,6 +105,7 @@ class RunOutput:
             self._csv_file = open(self.directory / "forces.csv", "w", newline="")  # noqa: SIM115
             self._csv = csv.writer(self._csv_file)
             self._csv.writerow(self.columns)
+            self._csv.writerows(kept)
             self._csv_file.flush()
         self.comm.Barrier()  # the folder exists before any rank writes fields into it
 

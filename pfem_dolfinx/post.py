@@ -15,7 +15,7 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
 import numpy as np
 from dolfinx import fem
 
-__all__ = ["gather_p1", "plot_fields"]
+__all__ = ["gather_p1", "plot_cut", "plot_fields", "plot_forces"]
 
 
 def gather_p1(f: fem.Function) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
@@ -90,6 +90,107 @@ def plot_fields(
         fig.colorbar(art, ax=ax, shrink=0.8)
     if title:
         fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_cut(
+    path: str | Path,
+    x: np.ndarray,
+    cells: np.ndarray,
+    panels: list[tuple[str, np.ndarray]],
+    *,
+    tool: np.ndarray,
+    box: tuple[float, float, float, float],
+    title: str = "",
+) -> None:
+    """Snapshots of a cut: one colour map per panel, the chip outline and the tool, in mm.
+
+    Args:
+        path: PNG file to write.
+        x: Particle positions (N, 2) (m).
+        cells: Triangles (M, 3).
+        panels: ``(label, values)`` with values per node (N,) or per cell (M,).
+        tool: Closed outline of the tool (K, 2) (m).
+        box: Region drawn, (x0, x1, y0, y1) (m).
+        title: Figure title.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    from matplotlib.tri import Triangulation
+
+    from pfem_dolfinx.remesh import boundary_edges
+
+    mm = 1e3
+    tri = Triangulation(mm * x[:, 0], mm * x[:, 1], cells)
+    edges = boundary_edges(cells)
+    ncol = 2
+    nrow = (len(panels) + 1) // 2
+    fig, axes = plt.subplots(nrow, ncol, figsize=(6.0 * ncol, 4.6 * nrow), squeeze=False)
+    for ax in axes.ravel()[len(panels) :]:
+        ax.set_visible(False)
+    for ax, (label, values) in zip(axes.ravel(), panels, strict=False):
+        values = np.asarray(values, dtype=np.float64)
+        positive = values[values > 0]
+        log_scale = label.startswith(("ρ", "effective plastic strain rate")) and positive.size
+        shown = np.log10(np.maximum(values, positive.min())) if log_scale else values
+        if len(values) == len(cells) and len(cells) != len(x):
+            art = ax.tripcolor(tri, facecolors=shown, cmap="inferno")
+        else:
+            art = ax.tripcolor(tri, shown, shading="gouraud", cmap="inferno")
+        for a, b in edges:  # the chip outline (the whole workpiece boundary)
+            ax.plot(mm * x[[a, b], 0], mm * x[[a, b], 1], color="c", lw=0.6)
+        ax.fill(mm * tool[:, 0], mm * tool[:, 1], color="0.6", ec="k", lw=0.8)
+        ax.set_xlim(mm * box[0], mm * box[1])
+        ax.set_ylim(mm * box[2], mm * box[3])
+        ax.set_aspect("equal")
+        ax.set_xlabel("x (mm)")
+        ax.set_ylabel("y (mm)")
+        ax.set_title(("log10 " if log_scale else "") + label)
+        fig.colorbar(art, ax=ax, shrink=0.8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def plot_forces(
+    path: str | Path,
+    travel: np.ndarray,
+    forces: dict[str, list[float]],
+    *,
+    window: tuple[float, float],
+    steady: bool,
+    title: str = "",
+) -> None:
+    """Force histories against tool travel, with the steady-state window shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    s = 1e3 * np.asarray(travel)
+    for name, f in forces.items():
+        f = np.asarray(f)
+        sel = (np.asarray(travel) >= window[0]) & (np.asarray(travel) <= window[1])
+        line = ax.plot(s, f, lw=1.0, label=name)[0]
+        if np.any(sel):
+            m = float(np.mean(f[sel]))
+            ax.hlines(m, 1e3 * window[0], 1e3 * window[1], color=line.get_color(), ls="--")
+            ax.annotate(f"{m:.0f} N", (1e3 * window[1], m), color=line.get_color(), fontsize=8)
+    ax.axvspan(1e3 * window[0], 1e3 * window[1], color="0.85", zorder=0,
+               label="steady window" if steady else "last window (not steady)")  # fmt: skip
+    ax.set_xlabel("tool travel (mm)")
+    ax.set_ylabel("force (N)")
+    ax.legend(loc="lower right")
+    ax.grid(alpha=0.3)
+    if title:
+        ax.set_title(title)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -466,6 +466,7 @@ def target_size(
     h0: float,
     h_min: float,
     indicator_ref: float | None = None,
+    base: npt.NDArray[np.float64] | None = None,
 ) -> npt.NDArray[np.float64]:
     """Target size per cell by equidistribution of the indicator (``w h² = w_ref h0²``).
 
@@ -475,13 +476,15 @@ def target_size(
         h0: Size where ``w <= w_ref``.
         h_min: Lower bound of the size.
         indicator_ref: ``w_ref``; ``None`` for the area-weighted mean of ``w``.
+        base: Largest size per cell (a graded mesh, e.g. finer near a tool tip); the result is
+            ``min(base, h0 / sqrt(w / w_ref))``, still ``>= h_min``. ``None``: ``h0``.
 
     Returns:
         Target size per cell.
     """
-    h = np.full(area.shape[0], h0)
+    h = np.full(area.shape[0], h0) if base is None else np.minimum(np.asarray(base, float), h0)
     if indicator is None:
-        return h
+        return np.maximum(h, h_min)
     w = np.maximum(np.asarray(indicator, dtype=np.float64), 0.0)
     w_ref = (
         float(np.sum(w * np.abs(area)) / np.sum(np.abs(area)))
@@ -489,9 +492,9 @@ def target_size(
         else indicator_ref
     )
     if w_ref <= 0.0:
-        return h
+        return np.maximum(h, h_min)
     ratio = np.maximum(w / w_ref, 1.0)
-    return np.maximum(h0 / np.sqrt(ratio), h_min)
+    return np.maximum(np.minimum(h, h0 / np.sqrt(ratio)), h_min)
 
 
 def nodal_target_size(
@@ -785,6 +788,7 @@ def remesh(
     *,
     params: RemeshParameters | None = None,
     indicator: npt.ArrayLike | None = None,
+    base_size: npt.ArrayLike | None = None,
 ) -> RemeshResult:
     """Remesh a particle cloud: remove, insert, reconnect, smooth, reject slivers.
 
@@ -795,6 +799,7 @@ def remesh(
             triangulation before smoothing).
         params: Remeshing parameters.
         indicator: Refinement indicator per old cell (plastic power per volume).
+        base_size: Largest target size per old cell (graded meshes, see :func:`target_size`).
 
     Returns:
         The new cloud, its cells and the statistics.
@@ -828,6 +833,7 @@ def remesh(
             h0=h0,
             h_min=prm.h_min_factor * h0,
             indicator_ref=prm.indicator_ref,
+            base=None if base_size is None else np.asarray(base_size, dtype=np.float64),
         )
         h_node = nodal_target_size(cloud.n, old_cells, h_cell)
         victims = _select_crowded(cloud, h_node, prm, bremover)

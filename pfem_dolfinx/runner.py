@@ -40,6 +40,11 @@ def register(sub: Any) -> None:
     run = sub.add_parser("run", help="run a scene and write its results (SPEC §8)")
     run.add_argument("scene", help="scene file (TOML), e.g. cases/cook_membrane.toml")
     run.add_argument("--out", help="output folder (default: results/<case.name>)")
+    run.add_argument(
+        "--restart",
+        action="store_true",
+        help="continue from the checkpoint in the output folder (kinds with checkpoints: cutting)",
+    )
     _add_set(run)
     run.set_defaults(func=cmd_run)
 
@@ -70,6 +75,10 @@ def driver_for(kind: str) -> Driver:
         from pfem_dolfinx import upsetting
 
         return upsetting
+    if kind == "cutting":
+        from pfem_dolfinx import cutting
+
+        return cutting
     raise InputError(f"case.kind: no driver for {kind!r}")  # schema choices make this unreachable
 
 
@@ -82,7 +91,34 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     scene = scene_mod.load(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("results") / scene.case.name
-    return run_scene(scene, out, petsc_args=getattr(args, "petsc_args", []))
+    resume = None
+    if getattr(args, "restart", False):
+        resume = checkpoint_rows(scene, out)
+    return run_scene(scene, out, petsc_args=getattr(args, "petsc_args", []), resume_rows=resume)
+
+
+def checkpoint_rows(scene: scene_mod.Scene, out: Path) -> int:
+    """Steps stored in the checkpoint of ``out``; bad input (exit 2) when there is none."""
+    import json
+
+    if scene.case.kind != "cutting":
+        raise InputError(f"--restart: expected case.kind = 'cutting', got {scene.case.kind!r}")
+    done = sorted(out.glob("checkpoint_[0-9]*.json"))
+    if not done:
+        raise InputError(f"--restart: expected a checkpoint in {out}/ (checkpoint_<step>.json)")
+    path = done[-1]
+    saved = out / "scene.toml"
+    if saved.is_file():  # the same scene; only the length of cut may grow (extend a run)
+        import dataclasses
+
+        before = scene_mod.load(saved)
+        same = dataclasses.replace(before, cut=dataclasses.replace(before.cut, length_m=0.0))
+        if same != dataclasses.replace(scene, cut=dataclasses.replace(scene.cut, length_m=0.0)):
+            raise InputError(
+                f"--restart: expected the scene of the checkpointed run ({saved}; only "
+                f"cut.length_m may change)"
+            )
+    return int(json.loads(path.read_text(encoding="utf-8"))["step"])
 
 
 def run_scene(
@@ -91,6 +127,7 @@ def run_scene(
     *,
     petsc_args: list[str] | None = None,
     comm: Any = None,
+    resume_rows: int | None = None,
 ) -> int:
     """Run a validated scene into ``out``; returns the exit code (0 ok, 3 failed, 130 interrupt).
 
@@ -107,7 +144,9 @@ def run_scene(
         PETSc.Options().insertString(" ".join(petsc_args))
     comm = MPI.COMM_WORLD if comm is None else comm
     driver = driver_for(scene.case.kind)
-    output = RunOutput(out, scene, extra_columns=driver.extra_columns(scene), comm=comm)
+    output = RunOutput(
+        out, scene, extra_columns=driver.extra_columns(scene), comm=comm, resume_rows=resume_rows
+    )
     root = comm.rank == 0
     log.info(
         "case %s (kind %s) on %d rank(s) -> %s", scene.case.name, scene.case.kind, comm.size, out

@@ -54,7 +54,7 @@ class CaseSection:
     kind: str = _f(
         "cook_membrane",
         "Scene kind: which driver runs it and which sections and switches apply.",
-        choices=("cook_membrane", "upsetting"),
+        choices=("cook_membrane", "upsetting", "cutting"),
     )
     description: str = _f("", "Free text, copied to summary.json.")
 
@@ -68,8 +68,9 @@ class PhysicsSection:
     remeshing: bool = _f(False, "PFEM remeshing of the particle cloud (SPEC §7).")
     tool_conduction: bool = _f(
         False,
-        "Conducting tool (upsetting: both platens) exchanging heat with the workpiece through a "
-        "contact conductance; needs physics.thermal and penalty contact (SPEC §6).",
+        "Conducting tool (cutting: the gmsh-meshed tool; upsetting: both platens) exchanging "
+        "heat with the workpiece through a contact conductance; needs physics.thermal (and, for "
+        "upsetting, penalty contact) (SPEC §6).",
     )
     stabilization: str = _f(
         "ppp",
@@ -137,6 +138,15 @@ class MeshSection:
     """Discretization."""
 
     size_m: float = _f(3.0, "Base element size (particle spacing).", unit="m", gt=0.0)
+    tip_size_m: float = _f(
+        10e-6,
+        "Target particle spacing at the tool tip: the graded size field grows from it over the "
+        "cutting zone to mesh.size_m (docs/validation.md), and the plastic-power insertion may "
+        "not go below it.",
+        unit="m",
+        gt=0.0,
+        kinds=("cutting",),
+    )
 
 
 @dataclass(frozen=True)
@@ -149,11 +159,12 @@ class TimeSection:
     )
     motion_fraction: float = _f(
         0.1,
-        "Largest motion of the loading boundary per step, as a fraction of mesh.size_m "
-        "(sets the time step of PFEM kinds).",
+        "Largest motion per step as a fraction of the local spacing: upsetting, of the platen "
+        "against mesh.size_m; cutting, of the tool and of every particle against its local "
+        "spacing (mesh.tip_size_m at the tool tip). Sets the time step of PFEM kinds.",
         gt=0.0,
         le=1.0,
-        kinds=("upsetting",),
+        kinds=("upsetting", "cutting"),
     )
     max_cutbacks: int = _f(
         6, "Times a failed step is retried with half the time step before the run stops.", ge=0
@@ -182,14 +193,14 @@ class SolverSection:
         "and the residual has dropped by solver.residual_guard).",
         source="SPEC §5 (the paper's value)",
         gt=0.0,
-        kinds=("upsetting",),
+        kinds=("upsetting", "cutting"),
     )
     e_p: float = _f(
         1e-3,
         "Newton tolerance on the last pressure correction, relative to ‖p‖.",
         source="SPEC §5 (the paper's value)",
         gt=0.0,
-        kinds=("upsetting",),
+        kinds=("upsetting", "cutting"),
     )
     residual_guard: float = _f(
         1e-4,
@@ -197,7 +208,7 @@ class SolverSection:
         "before the increment test may stop Newton.",
         gt=0.0,
         lt=1.0,
-        kinds=("upsetting",),
+        kinds=("upsetting", "cutting"),
     )
     max_iterations: int = _f(
         25, "Maximum Newton iterations per step (snes_max_it unless the PETSc table sets it).", ge=1
@@ -211,6 +222,13 @@ class OutputSection:
     fields: bool = _f(True, "Write the field series (VTX .bp, readable by ParaView).")
     fields_every: int = _f(1, "Write fields every N converged steps.", ge=1)
     png: bool = _f(True, "Write PNG snapshots of the final fields.")
+    checkpoint_every: int = _f(
+        50,
+        "Write a checkpoint (checkpoint.npz, checkpoint.json) every N converged steps and at "
+        "the end; `pfem run SCENE --out DIR --restart` continues from it (SPEC §8).",
+        ge=1,
+        kinds=("cutting",),
+    )
 
 
 @dataclass(frozen=True)
@@ -325,6 +343,108 @@ class LoadingSection:
 
 
 @dataclass(frozen=True)
+class CutSection:
+    """Orthogonal cutting (SPEC §1): the tool moves along −x through the top layer of the
+    workpiece, which is fixed along its bottom and left sides."""
+
+    speed_m_per_min: float = _f(
+        180.0, "Cutting speed v_c.", unit="m/min", source="SPEC §1 (tests 1–4)", gt=0.0, le=3000.0
+    )
+    feed_mm: float = _f(
+        0.15,
+        "Feed f = uncut chip thickness: the tool's lowest point is f below the top surface.",
+        unit="mm",
+        source="SPEC §1 (tests 2, 4)",
+        gt=0.0,
+    )
+    length_m: float = _f(
+        1.0e-3,
+        "Tool travel (length of cut) simulated; the tool starts touching the right side.",
+        unit="m",
+        gt=0.0,
+    )
+    steady_window_m: float = _f(
+        0.1e-3,
+        "Steady-state rule: window of tool travel of the moving means of F_c and F_f "
+        "(docs/validation.md).",
+        unit="m",
+        gt=0.0,
+    )
+    steady_tolerance: float = _f(
+        0.05,
+        "Steady-state rule: the cut is steady from the first travel s at which the means over "
+        "[s − w, s] and [s − 2w, s − w] of both forces differ by at most this fraction.",
+        gt=0.0,
+        lt=1.0,
+    )
+
+
+@dataclass(frozen=True)
+class ToolSection:
+    """The rigid cutting tool (SPEC §1 defaults; cemented carbide, assumed)."""
+
+    rake_angle_deg: float = _f(
+        -6.0, "Rake angle γ (negative leans the rake face into the chip).", unit="deg",
+        source="SPEC §1 (our default)", ge=-45.0, le=45.0,
+    )  # fmt: skip
+    clearance_angle_deg: float = _f(
+        6.0, "Clearance angle α of the flank face.", unit="deg", source="SPEC §1 (our default)",
+        gt=0.0, le=30.0,
+    )  # fmt: skip
+    edge_radius_m: float = _f(
+        30e-6, "Cutting-edge radius r_β.", unit="m", source="SPEC §1 (our default)", ge=0.0
+    )
+    rake_length_m: float = _f(
+        1.0e-3, "Length of the modelled rake face (longer than the tool–chip contact).", unit="m",
+        gt=0.0,
+    )  # fmt: skip
+    flank_length_m: float = _f(0.6e-3, "Length of the modelled flank face.", unit="m", gt=0.0)
+    size_m: float = _f(
+        100e-6,
+        "Element size of the tool's thermal mesh far from the edge (mesh.tip_size_m at it).",
+        unit="m",
+        gt=0.0,
+    )
+    conductivity_W_per_mK: float = _f(
+        50.0, "Tool conductivity k.", unit="W/(m K)", source="SPEC §1 (carbide)", gt=0.0
+    )
+    density_kg_per_m3: float = _f(
+        14500.0, "Tool density ρ.", unit="kg/m³", source="SPEC §1 (carbide)", gt=0.0
+    )
+    specific_heat_J_per_kgK: float = _f(
+        220.0, "Tool specific heat c.", unit="J/(kg K)", source="SPEC §1 (carbide)", gt=0.0
+    )
+    contact_conductance_W_per_m2K: float = _f(
+        1e7,
+        "Thermal contact conductance h_c between chip and tool (physics.tool_conduction).",
+        unit="W/(m² K)",
+        source="range of machining FE practice (1e6–5e7); docs/validation.md",
+        gt=0.0,
+    )
+
+
+@dataclass(frozen=True)
+class ContactSection:
+    """Tool–workpiece contact: node-to-rigid penalty with regularized Coulomb friction (SPEC §6)."""
+
+    friction: float = _f(0.5, "Coulomb coefficient μ.", source="SPEC §1", ge=0.0, le=2.0)
+    penalty: float = _f(
+        100.0,
+        "Penalty ε_N = penalty · E / mesh.tip_size_m.",
+        source="docs/contact.md (100–1000 measured)",
+        gt=0.0,
+    )
+    slip_velocity_m_per_s: float = _f(
+        0.1,
+        "Regularization slip velocity v_reg of the Coulomb law (3 % of v_c at 180 m/min; "
+        "smaller values stall Newton at the stagnation point, docs/validation.md).",
+        unit="m/s",
+        source="docs/validation.md",
+        gt=0.0,
+    )
+
+
+@dataclass(frozen=True)
 class RemeshSection:
     """PFEM remeshing (SPEC §7); used when physics.remeshing is on."""
 
@@ -362,22 +482,28 @@ class Scene:
     workpiece: WorkpieceSection = field(default_factory=WorkpieceSection)
     loading: LoadingSection = field(default_factory=LoadingSection)
     remesh: RemeshSection = field(default_factory=RemeshSection)
+    cut: CutSection = field(default_factory=CutSection)
+    tool: ToolSection = field(default_factory=ToolSection)
+    contact: ContactSection = field(default_factory=ContactSection)
 
 
 COMMON_SECTIONS = ("case", "physics", "material", "mesh", "time", "solver", "output", "initial")
 KIND_SECTIONS: dict[str, tuple[str, ...]] = {
     "cook_membrane": (*COMMON_SECTIONS, "cook"),
     "upsetting": (*COMMON_SECTIONS, "workpiece", "loading", "remesh"),
+    "cutting": (*COMMON_SECTIONS, "workpiece", "cut", "tool", "contact", "remesh"),
 }
 # Physics switches each kind supports; a switch set to true for a kind that lacks it is an error.
 KIND_SWITCHES: dict[str, tuple[str, ...]] = {
     "cook_membrane": ("thermal",),
     "upsetting": ("thermal", "remeshing", "contact", "tool_conduction"),
+    "cutting": ("thermal", "tool_conduction"),
 }
 _SWITCHES = ("thermal", "contact", "remeshing", "tool_conduction")
 _MATERIALS_SUPPORTED: dict[str, tuple[str, ...]] = {
     "cook_membrane": ("linear-elastic",),
     "upsetting": ("dislocation-density", "johnson-cook", "linear-hardening"),
+    "cutting": ("dislocation-density", "johnson-cook", "linear-hardening"),
 }
 
 
@@ -574,7 +700,9 @@ def _check_consistency(scene: Scene) -> None:
             f"time.dt_s: expected a value <= time.end_time_s = {scene.time.end_time_s} s, "
             f"got {scene.time.dt_s}"
         )
-    if scene.physics.tool_conduction:
+    if kind == "cutting":
+        _check_cutting(scene)
+    elif scene.physics.tool_conduction:
         penalty = scene.physics.contact or not isinstance(scene.loading.friction, str)
         if not (scene.physics.thermal and penalty):
             raise InputError(
@@ -602,6 +730,57 @@ def _check_consistency(scene: Scene) -> None:
         raise InputError(
             f"mesh.size_m: expected a value <= 8 m (half the 16 m loaded edge of the "
             f"membrane), got {scene.mesh.size_m:g}"
+        )
+
+
+def _check_cutting(scene: Scene) -> None:
+    """Impossible cutting geometry, resolution or speed: fail before computing."""
+    w, cut, tool, m = scene.workpiece, scene.cut, scene.tool, scene.mesh
+    feed = cut.feed_mm * 1e-3
+    if scene.physics.tool_conduction and not scene.physics.thermal:
+        raise InputError("physics.tool_conduction: expected physics.thermal = true with it")
+    if feed > 0.5 * w.height_m:
+        raise InputError(
+            f"cut.feed_mm: expected at most half the workpiece height "
+            f"({0.5e3 * w.height_m:g} mm), got {cut.feed_mm:g}"
+        )
+    if cut.length_m > w.width_m - 2.0 * w.height_m:
+        raise InputError(
+            f"cut.length_m: expected at most workpiece.width_m − 2 workpiece.height_m = "
+            f"{w.width_m - 2.0 * w.height_m:g} m (the cut stays clear of the fixed left side), "
+            f"got {cut.length_m:g}"
+        )
+    if m.tip_size_m > feed / 2.0:
+        raise InputError(
+            f"mesh.tip_size_m: expected at most feed / 2 = {feed / 2.0:g} m (two particles "
+            f"across the uncut chip), got {m.tip_size_m:g}"
+        )
+    if m.tip_size_m < feed / 200.0:
+        raise InputError(
+            f"mesh.tip_size_m: expected at least feed / 200 = {feed / 200.0:g} m, "
+            f"got {m.tip_size_m:g}"
+        )
+    if not m.tip_size_m <= m.size_m <= w.height_m / 4.0:
+        raise InputError(
+            f"mesh.size_m: expected a value in [mesh.tip_size_m, workpiece.height_m / 4] = "
+            f"[{m.tip_size_m:g}, {w.height_m / 4.0:g}] m, got {m.size_m:g}"
+        )
+    wedge = 90.0 - tool.rake_angle_deg - tool.clearance_angle_deg
+    if wedge < 30.0:
+        raise InputError(
+            f"tool.rake_angle_deg: expected 90 − rake − clearance ≥ 30° (wedge angle), "
+            f"got {wedge:g}°"
+        )
+    if tool.edge_radius_m > min(feed, 0.1 * min(tool.rake_length_m, tool.flank_length_m)):
+        raise InputError(
+            f"tool.edge_radius_m: expected at most min(feed, face lengths / 10) = "
+            f"{min(feed, 0.1 * min(tool.rake_length_m, tool.flank_length_m)):g} m, "
+            f"got {tool.edge_radius_m:g}"
+        )
+    if tool.rake_length_m < 2.0 * feed:
+        raise InputError(
+            f"tool.rake_length_m: expected at least 2 × feed = {2.0 * feed:g} m, "
+            f"got {tool.rake_length_m:g}"
         )
 
 

@@ -57,6 +57,10 @@ def march(
     dt_max: float | None = None,
     easy_iterations: int = 4,
     progress: Callable[[int, float, float], None] | None = None,
+    start_time: float = 0.0,
+    start_step: int = 0,
+    dt_limit: Callable[[], float] | None = None,
+    after_step: Callable[[int, float, float], None] | None = None,
 ) -> MarchStats:
     """Advance from t = 0 to ``end_time``.
 
@@ -71,6 +75,12 @@ def march(
         dt_max: Largest Δt (defaults to ``dt``).
         easy_iterations: A step with at most this many Newton iterations is "easy".
         progress: Called after each converged step with (step, t, dt).
+        start_time: Time to start from (a restart); ``dt`` is then the step to try first.
+        start_step: Number of steps already done (a restart).
+        dt_limit: Called after each converged step: the largest admissible next Δt (e.g. a
+            particle may move at most a fraction of its spacing); the next Δt is capped by it.
+        after_step: Called after each converged step with (step, t, next Δt), once the next
+            Δt is decided (checkpoints: a restart from (t, Δt) continues the same history).
 
     Returns:
         Counts of steps and cut-backs.
@@ -79,7 +89,7 @@ def march(
         RunFailed: When a step fails after ``max_cutbacks`` halvings.
     """
     dt_max = dt if dt_max is None else dt_max
-    t, step, cutbacks, in_a_row = 0.0, 0, 0, 0
+    t, step, cutbacks, in_a_row = start_time, start_step, 0, 0
     # Relative slack so that roundoff in t never creates a sliver of a last step.
     eps = 1e-12 * end_time
     while t < end_time - eps:
@@ -106,4 +116,8 @@ def march(
             progress(step, t, h)
         if result.iterations <= easy_iterations:
             dt = min(dt_max, dt * growth)
+        if dt_limit is not None:
+            dt = min(dt, dt_limit())
+        if after_step is not None:
+            after_step(step, t, dt)
     return MarchStats(steps=step, cutbacks=cutbacks, t_end=t)

@@ -59,6 +59,10 @@ class HeatForms:
             :func:`pfem_dolfinx.transfer.build_mesh` and dolfinx's rectangle meshes.
         lumped: Lumped heat capacity (default): no under/overshoot below T₀ next to a sharp
             plastic-heating source, whatever Δt (see ``forms.heat_backward_euler``).
+        robin: Whether it has a nodal (lumped, vertex-rule) conductance to a far temperature on
+            the whole boundary: the outward flux β (T − T_far) with β and T_far P1 coefficients
+            (β = h_c on the nodes in contact with a conducting body, 0 elsewhere). Implicit in T:
+            the workpiece side of :func:`pfem_dolfinx.pfem_core.solve_heat_with_bodies`.
     """
 
     def __init__(
@@ -71,6 +75,7 @@ class HeatForms:
         exchange: bool = False,
         lumped: bool = True,
         coordinate_element: Any = None,
+        robin: bool = False,
     ) -> None:
         if coordinate_element is None:  # every mesh of a PFEM run (pfem_dolfinx.transfer)
             coordinate_element = basix.ufl.element("Lagrange", "triangle", 1, shape=(2,))
@@ -83,6 +88,9 @@ class HeatForms:
         self.q_in = ufl.Coefficient(Q) if boundary_source else None
         self.exchange = exchange
         self.T_ext = ufl.Coefficient(Q) if exchange else None
+        self.robin = robin
+        self.beta = ufl.Coefficient(Q) if robin else None
+        self.T_far = ufl.Coefficient(Q) if robin else None
         self.k = {n: ufl.Constant(domain) for n in ("rho_c", "k", "dt", "q_out", "h_c")}
         self.flux = flux
         dx = ufl.Measure("dx", domain=domain)
@@ -104,6 +112,16 @@ class HeatForms:
             F -= self.q_in * ufl.TestFunction(Q) * ds
         if exchange:  # contact conductance with a partner body
             F += self.k["h_c"] * (self.T - self.T_ext) * ufl.TestFunction(Q) * ds(EXCHANGE_TAG)
+        if robin:  # lumped: node i exchanges β_i ℓ_i (T_far,i − T_i), ℓ_i its tributary length
+            # the two end points of the reference facet, weight 1/2 each (FFCx's "vertex" rule
+            # fails on facets in 0.11)
+            rule = {
+                "quadrature_rule": "custom",
+                "quadrature_points": np.array([[0.0], [1.0]]),
+                "quadrature_weights": np.array([0.5, 0.5]),
+            }
+            ds_v = ufl.Measure("ds", domain=domain, metadata=rule)
+            F += self.beta * (self.T - self.T_far) * ufl.TestFunction(Q) * ds_v
         J = ufl.derivative(F, self.T, ufl.TrialFunction(Q))
         self.compiled = {
             "F": fem.compile_form(comm, F),
@@ -130,6 +148,8 @@ class HeatStep:
             of :attr:`space`) and the conductance constant ``constants["h_c"]``.
         forms: Compiled forms of the run (built here when None).
         petsc_options: Scene PETSc options (prefix ``pfem_heat_``).
+        robin: ``(β, T_far)`` P1 Functions of :attr:`space`'s layout for the forms' nodal
+            conductance (see :class:`HeatForms`), or None.
     """
 
     def __init__(
@@ -145,6 +165,7 @@ class HeatStep:
         exchange_facets: np.ndarray | None = None,
         forms: HeatForms | None = None,
         petsc_options: Mapping[str, Any] | None = None,
+        robin: tuple[fem.Function, fem.Function] | None = None,
     ) -> None:
         if forms is None:
             forms = HeatForms(
@@ -154,6 +175,7 @@ class HeatStep:
                 flux=flux is not None,
                 boundary_source=boundary_source is not None,
                 exchange=exchange_facets is not None,
+                robin=robin is not None,
             )
         self.space = fem.functionspace(domain, forms.P1)
         self.T = fem.Function(self.space, name="T_new")
@@ -172,6 +194,8 @@ class HeatStep:
             coefficients[forms.Q_src] = source
         if forms.q_in is not None:
             coefficients[forms.q_in] = boundary_source
+        if forms.robin:
+            coefficients[forms.beta], coefficients[forms.T_far] = robin
         self.T_ext: fem.Function | None = None
         if forms.exchange:
             self.T_ext = fem.Function(self.space, name="T_ext")
@@ -179,7 +203,7 @@ class HeatStep:
         subdomains: dict = {}
         facet_domains: list = []
         fdim = domain.topology.dim - 1
-        if forms.q_in is not None:
+        if forms.q_in is not None or forms.robin:
             domain.topology.create_connectivity(fdim, domain.topology.dim)
             exterior = dmesh.exterior_facet_indices(domain.topology)
             facet_domains.append(

@@ -27,6 +27,7 @@ __all__ = [
     "ConductanceCoupling",
     "ConductingBody",
     "CouplingInfo",
+    "face_powers",
     "conducting_platen",
     "exchange_powers",
     "pair_nodes",
@@ -277,17 +278,24 @@ def exchange_powers(
         (power into each workpiece node (W/m), power into each platen face node (W/m),
         replicated) with the second equal to minus the sum of the first over all ranks.
     """
+
+    T_p = np.interp(s, platen.face_s, platen.face_temperature())
+    p_node = np.where(active, h_c * length * (T_p - T_nodes), 0.0)
+    return p_node, face_powers(platen, s, p_node, owned & active)
+
+
+def face_powers(body: ConductingBody, s: np.ndarray, p_node: np.ndarray, mine: np.ndarray):
+    """The body's side of an exchange: minus the workpiece nodes' powers ``p_node`` (W/m) at
+    surface coordinates ``s``, spread onto the surface nodes with the linear-interpolation
+    weights (the transpose of reading the surface temperature at s); ``mine`` marks the nodes
+    this rank counts (owned and in contact). Replicated on all ranks."""
     from mpi4py import MPI
 
-    face_s = platen.face_s
-    T_face = platen.face_temperature()
-    T_p = np.interp(s, face_s, T_face)
-    p_node = np.where(active, h_c * length * (T_p - T_nodes), 0.0)
+    face_s = body.face_s
     j = np.clip(np.searchsorted(face_s, s), 1, face_s.size - 1)
     s0, s1 = face_s[j - 1], face_s[j]
     w = np.clip((s - s0) / (s1 - s0), 0.0, 1.0)
     face = np.zeros(face_s.size)
-    mine = owned & active
     np.add.at(face, j[mine] - 1, -p_node[mine] * (1.0 - w[mine]))
     np.add.at(face, j[mine], -p_node[mine] * w[mine])
-    return p_node, platen.comm.allreduce(face, op=MPI.SUM)
+    return body.comm.allreduce(face, op=MPI.SUM)

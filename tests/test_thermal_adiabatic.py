@@ -29,9 +29,9 @@ import numpy as np
 import pytest
 
 from pfem_dolfinx import scene as scene_mod
+from pfem_dolfinx.pfem_core import TAYLOR_QUINNEY, ZERO_C_IN_K, material_for
 from pfem_dolfinx.reference import homogeneous_compression, homogeneous_compression_adiabatic
 from pfem_dolfinx.runner import run_scene
-from pfem_dolfinx.upsetting import TAYLOR_QUINNEY, ZERO_C_IN_K, material_for
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "upsetting.toml"

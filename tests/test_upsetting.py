@@ -24,9 +24,9 @@ import pytest
 from mpi4py import MPI
 
 from pfem_dolfinx import scene as scene_mod
+from pfem_dolfinx.pfem_core import material_for
 from pfem_dolfinx.reference import homogeneous_compression
 from pfem_dolfinx.runner import run_scene
-from pfem_dolfinx.upsetting import material_for
 
 ROOT = Path(__file__).resolve().parents[1]
 CASE = ROOT / "cases" / "upsetting.toml"

@@ -1,0 +1,183 @@
+"""Orthogonal cutting (SPEC §1, §6–§9): what must hold from the first steps of a cut.
+
+A short, coarse cut of test 2 (f = 0.15 mm, v_c = 180 m/min, heat and tool conduction on):
+
+- the force rises from zero: nothing before the tool touches, then F_c grows, and once the
+  chip root has formed it exceeds the lower bound τ_y f w (a shear plane of at least the uncut
+  section f w, at the shear flow stress σ_y/√3 of the virgin material);
+- the chip begins to form: material rises above the original top surface, and the area above
+  it is bounded by mass conservation — at most the section the tool has pushed through,
+  f × (travel in contact), with 10 % for the elastic and remeshing slack;
+- penetration stays within the bound: ≤ 1 % of the tool-tip spacing (the penalty
+  100 E / h_tip gives ≈ 1e-4 at GPa contact pressures);
+- the energy ledger closes: heat generated (0.9 W_p + W_f) = heat stored in workpiece and
+  tool within 2 %; and mechanically, the tool's work ≥ the dissipation (plastic + friction),
+  the difference being the elastic energy stored, below 20 % of it at this early stage;
+- no inverted element, area change of the remeshes ≤ 1 %.
+
+Also: the geometry of the start (the tool clear of the workpiece), the steady-state rule on
+synthetic histories, the shear angle relation, scene errors, and checkpoint/restart continuing
+the same history.
+"""
+
+import dolfinx_solver  # noqa: F401
+
+# isort: split
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mpi4py import MPI
+
+from pfem_dolfinx import scene as scene_mod
+from pfem_dolfinx.cutting import CutSetup, initial_cloud, shear_angle_deg, steady_window
+from pfem_dolfinx.errors import InputError
+from pfem_dolfinx.runner import run_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+DEMO = ROOT / "cases" / "cutting_demo.toml"
+SHORT = ["cut.length_m=0.12e-3", "output.fields=false", "output.checkpoint_every=10"]
+
+
+@pytest.fixture(scope="module")
+def short_cut(tmp_path_factory):
+    out = tmp_path_factory.mktemp("cut")
+    scene = scene_mod.load(DEMO, SHORT)
+    assert run_scene(scene, out, comm=MPI.COMM_SELF) == 0
+    rows = np.genfromtxt(out / "forces.csv", delimiter=",", names=True)
+    summary = json.loads((out / "summary.json").read_text())
+    return scene, out, rows, summary
+
+
+@pytest.mark.serial
+def test_the_tool_starts_clear_of_the_workpiece():
+    scene = scene_mod.load(DEMO)
+    setup = CutSetup.from_scene(scene)
+    cloud, cells = initial_cloud(setup)
+    gap, _ = setup.tool.signed_distance(cloud.x, 0.0)
+    assert gap.min() > 0.0
+    assert gap.min() < setup.tip  # and no farther than one tip spacing
+    # the lowest point is the feed below the top
+    assert setup.edge_centre(0.0)[1] - scene.tool.edge_radius_m == pytest.approx(
+        setup.height - setup.feed, abs=1e-12
+    )
+    # graded: the spacing near the tip is the tip size, far away the base size
+    lengths = np.linalg.norm(cloud.x[cells[:, 1]] - cloud.x[cells[:, 0]], axis=1)
+    mid = 0.5 * (cloud.x[cells[:, 1]] + cloud.x[cells[:, 0]])
+    near = np.linalg.norm(mid - setup.edge_centre(0.0), axis=1) < setup.fine_radius
+    assert np.median(lengths[near]) < 1.5 * setup.tip
+    assert np.median(lengths[~near]) > 2.0 * setup.tip
+
+
+@pytest.mark.serial
+def test_force_rises_from_zero(short_cut):
+    scene, _, rows, _ = short_cut
+    assert rows["Fc_N"][0] == 0.0 and rows["Ff_N"][0] == 0.0  # the tool is still approaching
+    # τ_y f w with σ_y ≈ 250 MPa at the virgin state of 316L (docs/material.md: the model's
+    # initial flow stress at 20 °C is above that)
+    lower = 250e6 / math.sqrt(3.0) * scene.cut.feed_mm * 1e-3 * scene.workpiece.depth_m
+    assert rows["Fc_N"][-1] > lower
+    assert rows["Ff_N"][-1] > 0.0  # the workpiece pushes the tool away from the machined surface
+    loaded = rows["Fc_N"] > 0
+    first = np.argmax(loaded)
+    window = rows["Fc_N"][first : first + 5]
+    assert np.all(np.diff(window) > 0)  # rises from the first touch
+
+
+@pytest.mark.serial
+def test_chip_begins_to_form(short_cut):
+    scene, _, _, summary = short_cut
+    f = scene.cut.feed_mm * 1e-3
+    pushed = f * summary["contact_travel_m"]
+    assert summary["chip_area_m2"] > 0.3 * pushed
+    assert summary["chip_area_m2"] < 1.1 * pushed
+    assert summary["chip_height_m"] > 0.0
+
+
+@pytest.mark.serial
+def test_penetration_and_mesh_quality(short_cut):
+    _, _, rows, summary = short_cut
+    assert summary["max_penetration_rel"] < 1e-2
+    assert np.all(rows["penetration_rel"] < 1e-2)
+    assert summary["min_cell_area_m2"] > 0.0
+    assert abs(summary["area_change_rel"]) < 1e-2
+
+
+@pytest.mark.serial
+def test_energy_ledger_closes(short_cut):
+    _, _, _, summary = short_cut
+    assert summary["heat_generated_J"] > 0.0
+    assert abs(summary["energy_residual_rel"]) < 0.02
+    assert summary["heat_stored_tool_J"] > 0.0  # the conducting tool takes heat
+    assert 0.0 <= summary["mechanical_residual_rel"] < 0.2
+
+
+@pytest.mark.serial
+def test_outputs_of_the_contract(short_cut):
+    _, out, rows, summary = short_cut
+    keys = ("Fc_mean_N", "Ff_mean_N", "steady_window_m", "max_temperature_C")
+    keys += ("max_plastic_strain_rate_per_s", "max_rho_i_per_m2", "contact_length_m")
+    for key in keys:
+        assert summary[key] is not None, key
+    assert (out / "fields.png").is_file() and (out / "forces.png").is_file()
+    assert summary["max_temperature_C"] > scene_mod.load(DEMO).initial.temperature_C
+    assert np.all(np.diff(rows["tool_travel_m"]) > 0)
+
+
+@pytest.mark.serial
+def test_restart_continues_the_same_history(short_cut, tmp_path):
+    scene, out, rows, _ = short_cut
+    copy = tmp_path / "restart"
+    shutil.copytree(out, copy)
+    stems = sorted(copy.glob("checkpoint_[0-9]*.json"))
+    assert len(stems) >= 2
+    for later in stems[1:]:  # keep only the first checkpoint: the restart starts there
+        later.unlink()
+        later.with_suffix(".npz").unlink()
+    from pfem_dolfinx.runner import checkpoint_rows
+
+    steps = checkpoint_rows(scene, copy)
+    assert 0 < steps < len(rows)
+    assert run_scene(scene, copy, comm=MPI.COMM_SELF, resume_rows=steps) == 0
+    again = np.genfromtxt(copy / "forces.csv", delimiter=",", names=True)
+    assert len(again) == len(rows)
+    for key in ("time_s", "Fc_N", "Ff_N", "particles"):
+        np.testing.assert_allclose(again[key], rows[key], rtol=1e-9, atol=1e-9)
+
+
+def test_steady_window_rule():
+    s = np.linspace(0.0, 1e-3, 501)
+    F = 1000.0 * (1.0 - np.exp(-s / 1e-4))  # settles with a length of 0.1 mm
+    a, b, steady = steady_window(s, F, 0.5 * F, window=0.1e-3, tolerance=0.02)
+    assert steady and b == pytest.approx(1e-3)
+    # the means of two windows differ by ≤ 2 % once e^{-(s-w)/λ}(e-1) ≤ 0.02: s ≈ 0.49 mm
+    assert 0.35e-3 < a + 0.1e-3 < 0.6e-3
+    a, b, steady = steady_window(s, 1e3 * s, 1e3 * s, window=0.1e-3, tolerance=0.02)
+    assert not steady and a == pytest.approx(0.9e-3)
+
+
+def test_shear_angle_relation():
+    # r = 1 with γ = 0: φ = 45°; thicker chips give smaller shear angles
+    assert shear_angle_deg(1.0, 1.0, 0.0) == pytest.approx(45.0)
+    assert shear_angle_deg(0.15, 0.45, -6.0) < shear_angle_deg(0.15, 0.3, -6.0)
+
+
+@pytest.mark.parametrize(
+    "override, key",
+    [
+        ("cut.feed_mm=1.0", "cut.feed_mm"),
+        ("cut.length_m=7e-3", "cut.length_m"),
+        ("mesh.tip_size_m=1e-4", "mesh.tip_size_m"),
+        ("tool.edge_radius_m=0.5e-3", "tool.edge_radius_m"),
+        ("cut.speed_m_per_min=-1.0", "cut.speed_m_per_min"),
+        ("cut.speed_m_per_s=3.0", "cut.speed_m_per_s"),
+        ("tool.rake_angle_deg=60.0", "tool.rake_angle_deg"),
+    ],
+)
+def test_impossible_cuts_fail_before_computing(override, key):
+    with pytest.raises(InputError, match=key.replace(".", r"\.")):
+        scene_mod.load(DEMO, [override])
