@@ -1,7 +1,8 @@
 """Validation of the orthogonal cuts against SPEC §9 (the figures of docs/validation.md).
 
     .venv/bin/python benchmarks/validation.py tests        # cutting_test1..4, their resolution
-    .venv/bin/python benchmarks/validation.py sensitivity  # test 2 (demo resolution), variants
+    .venv/bin/python benchmarks/validation.py sensitivity  # test 2, one change at a time
+    .venv/bin/python benchmarks/validation.py sensitivity --jobs 2   # two runs at a time
     .venv/bin/python benchmarks/validation.py tests --only 2 --force
 
 Each run goes to results/validation/<name>/ (an existing successful run is reused unless
@@ -36,18 +37,26 @@ SENSITIVITY = [
 ]
 
 
-def run(scene: Path, name: str, overrides: list[str], force: bool) -> dict:
-    out = OUT / name
+def _done(out: Path) -> bool:
     summary = out / "summary.json"
-    if not force and summary.is_file() and json.loads(summary.read_text())["status"] == "ok":
-        return json.loads(summary.read_text())
-    cmd = [*PFEM, "run", str(scene), "--out", str(out)]
-    for o in overrides:
-        cmd += ["--set", o]
-    cmd += ["--set", "output.fields_every=25"]
-    print("+", " ".join(cmd[2:]), flush=True)
-    subprocess.run(cmd, check=False, cwd=ROOT)
-    return json.loads(summary.read_text())
+    return summary.is_file() and json.loads(summary.read_text())["status"] == "ok"
+
+
+def run_all(jobs: list[tuple[Path, str, list[str]]], force: bool, parallel: int) -> list[dict]:
+    """Run (scene, name, overrides) jobs, ``parallel`` at a time; their summaries in order."""
+    pending = [j for j in jobs if force or not _done(OUT / j[1])]
+    running: list[subprocess.Popen] = []
+    while pending or running:
+        while pending and len(running) < parallel:
+            scene, name, overrides = pending.pop(0)
+            cmd = [*PFEM, "run", str(scene), "--out", str(OUT / name)]
+            for o in [*overrides, "output.fields_every=25"]:
+                cmd += ["--set", o]
+            print("+", " ".join(cmd[2:]), flush=True)
+            running.append(subprocess.Popen(cmd, cwd=ROOT, stdout=subprocess.DEVNULL))
+        running[0].wait()
+        running = [p for p in running if p.poll() is None]
+    return [json.loads((OUT / name / "summary.json").read_text()) for _, name, _ in jobs]
 
 
 def err(value: float, ref: float) -> str:
@@ -55,10 +64,9 @@ def err(value: float, ref: float) -> str:
 
 
 def tests(args: argparse.Namespace) -> None:
-    rows = []
-    for i in args.only or (1, 2, 3, 4):
-        s = run(ROOT / "cases" / f"cutting_test{i}.toml", f"test{i}", [], args.force)
-        rows.append((i, s))
+    numbers = args.only or (1, 2, 3, 4)
+    jobs = [(ROOT / "cases" / f"cutting_test{i}.toml", f"test{i}", []) for i in numbers]
+    rows = list(zip(numbers, run_all(jobs, args.force, args.jobs), strict=True))
     print("\n| test | F_c (N) | F_f (N) | F_c error | F_f error | paper F_c / F_f error | "
           "steady window (mm) | particles (mean) | wall time (s) | status |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
@@ -94,11 +102,12 @@ def tests(args: argparse.Namespace) -> None:
 
 
 def sensitivity(args: argparse.Namespace) -> None:
-    scene = ROOT / "cases" / "cutting_demo.toml"
-    results = [(label, run(scene, f"sens_{k}", o, args.force))
-               for k, (label, o) in enumerate(SENSITIVITY)]  # fmt: skip
+    scene = ROOT / "cases" / "cutting_test2.toml"
+    jobs = [(scene, f"sens_{k}", o) for k, (_, o) in enumerate(SENSITIVITY)]
+    summaries = run_all(jobs, args.force, args.jobs)
+    results = list(zip([label for label, _ in SENSITIVITY], summaries, strict=True))
     base = results[0][1]
-    print("\n| variant (test 2, demo resolution) | F_c (N) | F_f (N) | ΔF_c | ΔF_f | F_f/F_c | "
+    print("\n| variant (test 2) | F_c (N) | F_f (N) | ΔF_c | ΔF_f | F_f/F_c | "
           "chip thickness (mm) | wall time (s) |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|")
     for label, s in results:
@@ -116,6 +125,7 @@ def main() -> None:
     p.add_argument("what", nargs="?", choices=("tests", "sensitivity", "all"), default="all")
     p.add_argument("--only", type=int, nargs="*", help="test numbers (tests)")
     p.add_argument("--force", action="store_true", help="rerun existing results")
+    p.add_argument("--jobs", type=int, default=1, help="runs at a time (one core each)")
     args = p.parse_args()
     OUT.mkdir(parents=True, exist_ok=True)
     if args.what in ("tests", "all"):

@@ -47,11 +47,16 @@ class ContactParameters:
         penalty_Pa_per_m: Normal penalty stiffness ε_N per unit contact area (Pa/m).
         friction: Coulomb coefficient μ (0: frictionless).
         slip_regularization_m_per_s: Regularization slip velocity v_reg (m/s).
+        smoothing_m: Width δ of the quadratic onset of the normal force (m): the pressure is
+            ε_N s²/(2δ) for a penetration s ≤ δ and ε_N (s − δ/2) beyond, so that the force and
+            its derivative are continuous where a node touches (no kink for Newton); 0: the
+            plain penalty ε_N s.
     """
 
     penalty_Pa_per_m: float
     friction: float = 0.0
     slip_regularization_m_per_s: float = 1e-3
+    smoothing_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.penalty_Pa_per_m > 0.0:
@@ -111,10 +116,17 @@ class NodalContact:
         g, nrm = self.body.signed_distance(x, t_next)
         active = g < 0.0
         eps_a = p.penalty_Pa_per_m * length * active  # ε_N A on active nodes, 0 elsewhere
-        f_n = eps_a * np.maximum(-g, 0.0)  # |f_N|
+        pen = np.maximum(-g, 0.0)
+        if p.smoothing_m > 0.0:
+            d = p.smoothing_m
+            f_n = eps_a * np.where(pen <= d, 0.5 * pen * pen / d, pen - 0.5 * d)
+            slope = eps_a * np.minimum(pen / d, 1.0)  # d|f_N| / d(penetration)
+        else:
+            f_n = eps_a * pen  # |f_N|
+            slope = eps_a
         force = f_n[:, None] * nrm
-        # ∂(f_N n)/∂Δu = ε A n ⊗ (−∇g) with ∇g = n  (curvature of n neglected)
-        tangent = -eps_a[:, None, None] * np.einsum("ni,nj->nij", nrm, nrm)
+        # ∂(f_N n)/∂Δu = slope n ⊗ (−∇g) with ∇g = n  (curvature of n neglected)
+        tangent = -slope[:, None, None] * np.einsum("ni,nj->nij", nrm, nrm)
         power = np.zeros_like(f_n)
         if p.friction > 0.0:
             v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
@@ -125,7 +137,7 @@ class NodalContact:
             force += -p.friction * f_n[:, None] * e_t
             power = p.friction * f_n * np.einsum("ni,ni->n", v_t, v_t) / s
             # d(f_n)/dΔu = −ε A n (a row); d(v_t/s)/dΔu = (I/s − v_t v_tᵀ/s³) P / dt
-            d_fn = -eps_a[:, None] * nrm
+            d_fn = -slope[:, None] * nrm
             d_et = (
                 (
                     np.eye(2)[None] / s[:, None, None]

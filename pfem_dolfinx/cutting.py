@@ -399,6 +399,7 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             scene.contact.penalty * young / tip,
             friction=scene.contact.friction,
             slip_regularization_m_per_s=scene.contact.slip_velocity_m_per_s,
+            smoothing_m=scene.contact.smoothing * tip,
         ),
     )
     tool_heat: dict[str, ConductingBody] = {}
@@ -704,7 +705,7 @@ def _summary(
     summary["chip_area_m2"] = comm.allreduce(float(cell_areas(mesh)[:n_owned][above].sum()))
     top = float(np.max(mesh.domain.geometry.x[:, 1], initial=-np.inf))
     summary["chip_height_m"] = comm.allreduce(top, op=MPI.MAX) - setup.height
-    touched = np.flatnonzero(Fc > 0.0)
+    touched = np.flatnonzero(Fc > 1e-3 * max(float(np.max(Fc)), 0.0))
     summary["contact_travel_m"] = float(travel[-1] - travel[touched[0]]) if touched.size else 0.0
     summary["time_breakdown_s"] = run_ctx["timers"].as_dict()
     return summary

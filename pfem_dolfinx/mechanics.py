@@ -192,9 +192,12 @@ class MechanicsStep:
         # absolute residual floor (N per m depth): roundoff of an unloaded body, far below any
         # load: 1e-12 μ times the body's extent
         gx = domain.geometry.x[:, :2]
-        lo = domain.comm.allreduce(gx.min(axis=0, initial=np.inf), op=MPI.MIN)
-        hi = domain.comm.allreduce(gx.max(axis=0, initial=-np.inf), op=MPI.MAX)
-        self._f_abs = 1e-12 * float(model.mu) * float(np.max(hi - lo))
+        extent = 0.0
+        for c in (0, 1):
+            lo = domain.comm.allreduce(float(gx[:, c].min(initial=np.inf)), op=MPI.MIN)
+            hi = domain.comm.allreduce(float(gx[:, c].max(initial=-np.inf)), op=MPI.MAX)
+            extent = max(extent, hi - lo)
+        self._f_abs = 1e-12 * float(model.mu) * extent
         forms = MechanicsForms(domain.comm, stabilization=stabilization) if forms is None else forms
         tdim = domain.topology.dim
         cmap = domain.topology.index_map(tdim)
@@ -325,13 +328,17 @@ class MechanicsStep:
         def function(snes_: Any, x: Any, b_: Any) -> None:
             x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
             assign(x, w)
+            bad = False
             try:
                 me()._constitutive()
             except InadmissibleIterate as err:
-                # An iterate outside the domain (an inverted cell): a NaN residual makes a
-                # backtracking line search shorten the step, or SNES stop with FNORM_NAN, which
-                # the time step turns into a cut-back. Never an exception through PETSc.
                 log.debug("inadmissible iterate: %s", err)
+                bad = True
+            # An iterate outside the domain (an inverted cell on any rank): a NaN residual on
+            # every rank makes a backtracking line search shorten the step, or SNES stop with
+            # FNORM_NAN, which the time step turns into a cut-back. Never an exception through
+            # PETSc; and decided collectively, so that no rank waits in the assembly alone.
+            if me().domain.comm.allreduce(bad, op=MPI.LOR):
                 b_.set(np.nan)
                 return
             assemble(snes_, x, b_, *(args or ()), **(kargs or {}))

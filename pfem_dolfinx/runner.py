@@ -164,6 +164,10 @@ def run_scene(
     except Exception as err:  # a bug or a library failure: keep outputs, log the traceback
         log.error("run failed with an exception:\n%s", traceback.format_exc())
         output.close(status="failed", reason=f"{type(err).__name__}: {err}")
+        if comm.size > 1:  # the other ranks may wait in a collective call: do not hang
+            sys.stderr.write(f"pfem: rank {comm.rank}: {type(err).__name__}: {err}\n")
+            sys.stderr.flush()
+            comm.Abort(3)
         raise RunFailed(f"{type(err).__name__}: {err} (traceback in {out / 'run.log'})") from err
     output.update_summary(summary)
     final = output.close(status="ok")

@@ -434,6 +434,14 @@ class ContactSection:
         source="docs/contact.md (100–1000 measured)",
         gt=0.0,
     )
+    smoothing: float = _f(
+        0.01,
+        "Width of the quadratic onset of the contact pressure, as a fraction of "
+        "mesh.tip_size_m (removes the kink of the penalty where a node touches).",
+        source="docs/validation.md",
+        ge=0.0,
+        le=0.1,
+    )
     slip_velocity_m_per_s: float = _f(
         0.1,
         "Regularization slip velocity v_reg of the Coulomb law (3 % of v_c at 180 m/min; "

@@ -27,10 +27,16 @@ from pfem_dolfinx.tool import Platen
 RNG = np.random.default_rng(3)
 
 
-def test_tangent_matches_central_differences():
+@pytest.mark.parametrize("smoothing", [0.0, 5e-7])
+def test_tangent_matches_central_differences(smoothing):
+    """Also with the quadratic onset of the pressure (δ = 5e-7 m: a quarter of the nodes lie
+    in the smoothed band of penetrations |g| ≤ δ)."""
     platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.3, 0.0))
     contact = NodalContact(
-        platen, ContactParameters(1e15, friction=0.5, slip_regularization_m_per_s=0.05)
+        platen,
+        ContactParameters(
+            1e15, friction=0.5, slip_regularization_m_per_s=0.05, smoothing_m=smoothing
+        ),
     )
     n = 40
     x_n = np.column_stack([RNG.uniform(0, 1e-3, n), RNG.uniform(-1e-6, 1e-6, n)])
@@ -48,8 +54,26 @@ def test_tangent_matches_central_differences():
         minus = contact.evaluate(x_n, du - e, length, t_next=dt, dt=dt).force
         fd[:, :, j] = (plus - minus) / (2 * h)
     far = np.abs(res.gap) > 1e-11  # away from the kink g = 0 of the penalty
+    far &= np.abs(np.abs(res.gap) - smoothing) > 1e-11  # and from the end of the smoothing
     scale = np.abs(res.tangent[far]).max()
     np.testing.assert_allclose(fd[far], res.tangent[far], atol=1e-6 * scale)
+
+
+def test_smoothed_onset_is_continuous_and_shifts_the_law():
+    """f_N(s) = ε A s²/(2δ) up to s = δ, then ε A (s − δ/2): continuous with its slope at
+    s = 0 and s = δ, and beyond δ the plain penalty force shifted by δ/2."""
+    eps, delta, A = 1e15, 1e-7, 2e-5
+    platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0))
+    smooth = NodalContact(platen, ContactParameters(eps, smoothing_m=delta))
+    plain = NodalContact(platen, ContactParameters(eps))
+    s = np.array([0.0, 0.5 * delta, delta * (1 - 1e-9), delta * (1 + 1e-9), 5 * delta])
+    x = np.column_stack([np.zeros_like(s), -s])
+    zero = np.zeros_like(x)
+    f = smooth.evaluate(x, zero, np.full(s.size, A), t_next=1.0, dt=1.0).normal_force
+    np.testing.assert_allclose(f[:2], eps * A * s[:2] ** 2 / (2 * delta), rtol=1e-12)
+    assert f[2] == pytest.approx(f[3], rel=1e-6)  # continuous at s = δ
+    f_plain = plain.evaluate(x, zero, np.full(s.size, A), t_next=1.0, dt=1.0).normal_force
+    assert f[4] == pytest.approx(f_plain[4] - eps * A * delta / 2, rel=1e-12)
 
 
 def test_friction_law():

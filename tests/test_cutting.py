@@ -76,13 +76,14 @@ def test_the_tool_starts_clear_of_the_workpiece():
 @pytest.mark.serial
 def test_force_rises_from_zero(short_cut):
     scene, _, rows, _ = short_cut
-    assert rows["Fc_N"][0] == 0.0 and rows["Ff_N"][0] == 0.0  # the tool is still approaching
+    # the tool is still approaching (at most a touch: 1e-6 N against forces of 100s of N)
+    assert abs(rows["Fc_N"][0]) < 1e-6 and abs(rows["Ff_N"][0]) < 1e-6
     # τ_y f w with σ_y ≈ 250 MPa at the virgin state of 316L (docs/material.md: the model's
     # initial flow stress at 20 °C is above that)
     lower = 250e6 / math.sqrt(3.0) * scene.cut.feed_mm * 1e-3 * scene.workpiece.depth_m
     assert rows["Fc_N"][-1] > lower
     assert rows["Ff_N"][-1] > 0.0  # the workpiece pushes the tool away from the machined surface
-    loaded = rows["Fc_N"] > 0
+    loaded = rows["Fc_N"] > 1.0
     first = np.argmax(loaded)
     window = rows["Fc_N"][first : first + 5]
     assert np.all(np.diff(window) > 0)  # rises from the first touch
