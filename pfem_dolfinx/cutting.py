@@ -392,6 +392,8 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
     # SPEC §6: the effusivity split, unless the tool conducts (then all friction heat enters the
     # workpiece and the conductance carries the tool's part across)
     to_workpiece = 1.0 if conducting else e_work / (e_work + e_tool)
+    if not scene.contact.friction_heat:
+        to_workpiece = 0.0  # the friction work is not turned into heat (effects study)
     young = 9.0 * model.kappa * model.mu / (3.0 * model.kappa + model.mu)
     contact = NodalContact(
         setup.tool,
@@ -524,7 +526,12 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         du = mesh.step.displacement_increment()[:, :2]
         nodes = mesh.domain.geometry.dofmaps[0][: mesh.step.n_cells]
         speed = np.linalg.norm(du[nodes], axis=2).max(axis=1) / dt
-        h = np.sqrt(2.0 * cell_areas(mesh))
+        X = mesh.domain.geometry.x[nodes][:, :, :2]
+        h = (
+            np.linalg.norm(X[:, 1] - X[:, 0], axis=1)
+            + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
+            + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)
+        ) / 3.0  # mean edge: the local spacing
         ratio = float(np.max(speed / h, initial=0.0))
         ratio = comm.allreduce(ratio, op=MPI.MAX)
         limit = scene.time.motion_fraction / ratio if ratio > 0 else math.inf
@@ -688,7 +695,12 @@ def _summary(
     stored_tool = (
         setup.width * sum(b.stored_heat() for b in tool_heat.values()) if tool_heat else None
     )
-    summary.update(energy_ledger(run_ctx, T0, setup.width, to_workpiece, stored_tool))
+    summary.update(
+        energy_ledger(
+            run_ctx, T0, setup.width, to_workpiece, stored_tool,
+            friction_heat=scene.contact.friction_heat,
+        )
+    )  # fmt: skip
     dissipated = summary["plastic_work_J"] + summary["friction_work_J"]
     # mechanical balance: the tool's work goes into plastic and friction work, and the elastic
     # energy left in the workpiece (small: residual stresses of the chip and machined surface)
@@ -726,6 +738,7 @@ def _remesh(
     tol = 1e-6 * setup.tip
 
     def protect(x: np.ndarray) -> np.ndarray:
+        # the nodes on (or within half a tip spacing of) the tool, and the fixed sides
         gap, _ = contact.body.signed_distance(x, t)
         return (gap < 0.5 * setup.tip) | (x[:, 0] <= tol) | (x[:, 1] <= tol)
 

@@ -381,6 +381,28 @@ def gather_cells(domain: dmesh.Mesh) -> np.ndarray | None:
     return out
 
 
+def _project_boundary(result: rm.RemeshResult, project: Callable[[np.ndarray], np.ndarray]) -> None:
+    """Move the new boundary particles with ``project``, except where that would invert (or
+    flatten below a tenth of its area) a cell: those particles keep their positions."""
+    x = result.cloud.x
+    b = np.flatnonzero(result.cloud.boundary_mask())
+    moved = project(x[b])
+    change = np.any(moved != x[b], axis=1)
+    b, moved = b[change], moved[change]
+    if b.size == 0:
+        return
+    before = rm.signed_areas(x, result.cells)
+    old = x[b].copy()
+    x[b] = moved
+    for _ in range(10):
+        bad = rm.signed_areas(x, result.cells) < 0.1 * before
+        if not np.any(bad):
+            return
+        undo = np.isin(b, result.cells[bad].ravel())
+        x[b[undo]] = old[undo]
+    x[b] = old  # could not find a valid subset: keep the remeshed positions
+
+
 def remesh_workpiece(
     run_ctx: dict[str, Any],
     scene: Scene,
@@ -447,8 +469,7 @@ def remesh_workpiece(
                 base_size=base,
             )
         if project is not None:
-            b = result.cloud.boundary_mask()
-            result.cloud.x[b] = project(result.cloud.x[b])
+            _project_boundary(result, project)
         if T is not None:
             conserve_heat(cloud, run_ctx["cells"], result)
         run_ctx["cloud"], run_ctx["cells"], parent = result.cloud, result.cells, result.parent
@@ -710,6 +731,7 @@ def energy_ledger(
     scale: float,
     to_workpiece: float,
     tool_heat: float | None = None,
+    friction_heat: bool = True,
 ) -> dict[str, Any]:
     """Energy ledger of a run (J): plastic and friction work, heat generated and stored.
 
@@ -718,6 +740,7 @@ def energy_ledger(
     turns per-m-depth model values into the reported ones (depth, times 2 for a half model).
     ``tool_heat`` is the heat stored in conducting bodies (J, scaled); without them the bodies
     take the effusivity share ``1 − to_workpiece`` of the friction work (SPEC §6).
+    ``friction_heat = False``: the friction work is not turned into heat (an effects study).
     """
     work = run_ctx["plastic_work"]
     friction = run_ctx["friction_work"]
@@ -737,9 +760,10 @@ def energy_ledger(
     }
     if mesh.heat is not None:
         # all friction work becomes heat (SPEC §1)
-        generated = TAYLOR_QUINNEY * work + friction
+        heat_of_friction = friction if friction_heat else 0.0
+        generated = TAYLOR_QUINNEY * work + heat_of_friction
         stored = scale * stored_heat(mesh, T0)
-        to_tool = tool_heat if tool_heat is not None else (1.0 - to_workpiece) * friction
+        to_tool = tool_heat if tool_heat is not None else (1.0 - to_workpiece) * heat_of_friction
         out["heat_generated_J"] = generated
         out["heat_stored_workpiece_J"] = stored
         out["heat_stored_tool_J"] = to_tool

@@ -434,6 +434,11 @@ class ContactSection:
         source="docs/contact.md (100–1000 measured)",
         gt=0.0,
     )
+    friction_heat: bool = _f(
+        True,
+        "Friction work becomes heat at the interface (SPEC §1); false drops it (effects study).",
+        source="SPEC §1",
+    )
     smoothing: float = _f(
         0.01,
         "Width of the quadratic onset of the contact pressure, as a fraction of "
