@@ -72,7 +72,7 @@ def tests(args: argparse.Namespace) -> None:
     print("|---|---|---|---|---|---|---|---|---|---|")
     for i, s in rows:
         fc, ff = s.get("Fc_mean_N"), s.get("Ff_mean_N")
-        if fc is None:
+        if fc is None or s["status"] != "ok":
             print(f"| {i} | – | – | – | – | – | – | – | {s['wall_time_s']:.0f} | {s['status']} |")
             continue
         e = (err(fc, MEASURED[i][0]), err(ff, MEASURED[i][1])) if i in MEASURED else ("–", "–")
@@ -91,7 +91,7 @@ def tests(args: argparse.Namespace) -> None:
           "max ε̇_p (1/s) | max ρ_i (1/m²) | max c_v | energy residual | area change |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|---|---|")
     for i, s in rows:
-        if s.get("Fc_mean_N") is None:
+        if s.get("Fc_mean_N") is None or s["status"] != "ok":
             continue
         t_max = s.get("max_temperature_C", float("nan"))
         print(f"| {i} | {1e3 * s['chip_thickness_m']:.3f} | {s['shear_angle_deg']:.1f} | "
@@ -111,7 +111,7 @@ def sensitivity(args: argparse.Namespace) -> None:
           "chip thickness (mm) | wall time (s) |")  # fmt: skip
     print("|---|---|---|---|---|---|---|---|")
     for label, s in results:
-        if s.get("Fc_mean_N") is None:
+        if s.get("Fc_mean_N") is None or s["status"] != "ok":
             print(f"| {label} | – | – | – | – | – | – | {s['status']} |")
             continue
         fc, ff = s["Fc_mean_N"], s["Ff_mean_N"]

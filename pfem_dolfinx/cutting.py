@@ -104,9 +104,7 @@ __all__ = [
 log = logging.getLogger("pfem_dolfinx")
 
 _EASY_ITERATIONS = 6
-# staggered workpiece–tool heat iterations stop when the contact temperatures change by less than
-# this (the exchange is conservative at every iteration; this is only the coupling accuracy)
-_HEAT_TOL_K = 1e-2
+_RESCUE_AFTER = 3  # failed attempts of one step before a rescue remesh (docs/validation.md)
 CHECKPOINT = "checkpoint"  # checkpoint_<step>.npz (arrays) + checkpoint_<step>.json (scalars)
 # Cutting zone of the size field: radius fine_radius = FINE_FEEDS f + r_β around the edge centre,
 # then the size grows by GRADING per unit distance up to mesh.size_m (docs/validation.md).
@@ -376,6 +374,10 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         remove_factor=scene.remesh.remove_factor,
         h_min_factor=max(scene.remesh.min_size_factor, tip / setup.size),
     )
+    # the rescue remesh after repeated failures of a step: more smoothing, slivers below 15°
+    rescue = dataclasses.replace(
+        params, smooth_quality=0.9, smooth_iterations=6, sliver_angle_deg=15.0, sliver_passes=6
+    )
     tol = 1e-6 * tip
     timers = Timers()
     forms = MechanicsForms(comm, stabilization=scene.physics.stabilization)
@@ -433,6 +435,9 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         output.summary["steps"] = len(history)
         log.info("restart from %s at t = %.6g s (step %d)", restart, t_start, step_start)
     else:
+        if root:  # a fresh run: checkpoints of an earlier run in this folder are not ours
+            for old in output.directory.glob(f"{CHECKPOINT}_[0-9]*.*"):
+                old.unlink()
         cloud, cells = initial_cloud(setup) if root else (None, None)
         domain = build_mesh(comm, cloud.x if root else None, cells)
         n_cells = domain.topology.index_map(domain.topology.dim).size_local
@@ -502,7 +507,8 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
                         s = {"tool": coordinate(found.x_end - setup.tool.offset(t + dt))}
                         run_ctx["heat_iterations"] = solve_heat_with_bodies(
                             mesh, found, tool_heat, s, dt,
-                            h_c=tl.contact_conductance_W_per_m2K, tol_K=_HEAT_TOL_K,
+                            h_c=tl.contact_conductance_W_per_m2K,
+                            tol_K=scene.solver.heat_exchange_tol_K,
                         )  # fmt: skip
                     else:
                         mesh.heat.solve(dt)
@@ -517,6 +523,15 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             mesh.heat.restore()
         for body in tool_heat.values():
             body.heat.restore()
+        run_ctx["failures"] = run_ctx.get("failures", 0) + 1
+        if run_ctx["failures"] % _RESCUE_AFTER == 0:
+            # the same converged state on a mesh rebuilt with the contact nodes unprotected and
+            # stronger smoothing: a cell squeezed against the tool, which no smaller step can
+            # get past, is removed or reshaped (the transfer is the usual one)
+            t_now = run_ctx.get("t", 0.0)
+            log.warning("rescue remesh at t = %.6g s after %d failures", t_now, run_ctx["failures"])
+            with timers("remesh_and_transfer"):
+                _remesh(run_ctx, scene, model, rescue, T0, setup, t_now, contact, rescue=True)
 
     def motion_limit() -> float:
         """Largest next Δt: each cell's nodes move at most motion_fraction of its size."""
@@ -568,6 +583,11 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         xi = (found.x_end[touching] - low) @ e_r
         contact_length = comm.allreduce(float(np.max(xi, initial=0.0)), op=MPI.MAX)
         run_ctx["min_area"] = min(run_ctx["min_area"], step.min_cell_area())
+        if t >= setup.end_time * (1.0 - 1e-12):  # the speed target's reference (issue 7)
+            with timers("lu_reference"):
+                run_ctx["lu_time"] = step.time_linear_solve()
+        run_ctx["failures"] = 0
+        run_ctx["t"] = t
         remesh_now = (len(history) + 1) % scene.remesh.every_steps == 0
         if remesh_now:
             with timers("remesh_and_transfer"):
@@ -632,6 +652,13 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             with timers("output"):
                 _pictures(output, run_ctx, setup, scene, history, tool_heat)
     if status is not None:
+        if history:  # what the run got to: means, maxima, ledger (summary.json says "failed")
+            try:
+                output.update_summary(
+                    _summary(run_ctx, setup, scene, history, None, T0, to_workpiece, tool_heat)
+                )
+            except Exception as err:  # noqa: BLE001  (never mask the failure being reported)
+                log.warning("no partial summary: %s", err)
         raise status
     return _summary(run_ctx, setup, scene, history, stats.cutbacks, T0, to_workpiece, tool_heat)
 
@@ -641,7 +668,7 @@ def _summary(
     setup: CutSetup,
     scene: Scene,
     history: list[dict[str, float]],
-    cutbacks: int,
+    cutbacks: int | None,
     T0: float,
     to_workpiece: float,
     tool_heat: dict[str, ConductingBody],
@@ -720,6 +747,8 @@ def _summary(
     touched = np.flatnonzero(Fc > 1e-3 * max(float(np.max(Fc)), 0.0))
     summary["contact_travel_m"] = float(travel[-1] - travel[touched[0]]) if touched.size else 0.0
     summary["time_breakdown_s"] = run_ctx["timers"].as_dict()
+    # the reference of the speed target: one LU factorization + solve of the mechanical system
+    summary["lu_factor_solve_s"] = run_ctx.get("lu_time")
     return summary
 
 
@@ -732,15 +761,20 @@ def _remesh(
     setup: CutSetup,
     t: float,
     contact: NodalContact,
+    *,
+    rescue: bool = False,
 ) -> None:
-    """Remesh the workpiece: graded target size, protected contact and fixed nodes; then the
-    chip thickness from the new particle positions."""
+    """Remesh the workpiece: graded target size, protected contact and fixed nodes (only the
+    fixed ones for a rescue); then the chip thickness from the new particle positions."""
     tol = 1e-6 * setup.tip
 
     def protect(x: np.ndarray) -> np.ndarray:
         # the nodes on (or within half a tip spacing of) the tool, and the fixed sides
+        fixed = (x[:, 0] <= tol) | (x[:, 1] <= tol)
+        if rescue:
+            return fixed
         gap, _ = contact.body.signed_distance(x, t)
-        return (gap < 0.5 * setup.tip) | (x[:, 0] <= tol) | (x[:, 1] <= tol)
+        return (gap < 0.5 * setup.tip) | fixed
 
     def project(x: np.ndarray) -> np.ndarray:
         gap, normal = contact.body.signed_distance(x, t)

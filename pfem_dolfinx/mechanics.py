@@ -23,6 +23,7 @@ f τ_n fᵀ is held fixed in D (its effect is of relative order ‖τ_n‖/μ �
 from __future__ import annotations
 
 import logging
+import math
 import weakref
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
@@ -469,6 +470,36 @@ class MechanicsStep:
         return self.solver.solve()
 
     # ----------------------------------------------------------------------------------------
+    def time_linear_solve(self, repeats: int = 3) -> float:
+        """Wall time (s, best of ``repeats``) of one LU factorization plus solve of the last
+        assembled mechanical Jacobian, with the step's own KSP/PC type (MUMPS by default): the
+        reference cost of issue 7's speed target."""
+        import time
+
+        snes = self.solver.snes
+        A = snes.getJacobian()[0]
+        inner = snes.getKSP()
+        best = math.inf
+        for _ in range(repeats):
+            ksp = PETSc.KSP().create(self.domain.comm)
+            ksp.setType(inner.getType())
+            pc = ksp.getPC()
+            pc.setType(inner.getPC().getType())
+            solver_type = inner.getPC().getFactorSolverType()
+            if solver_type:
+                pc.setFactorSolverType(solver_type)
+            b, x = A.createVecs()
+            b.set(1.0)
+            t0 = time.perf_counter()
+            ksp.setOperators(A)
+            ksp.setUp()
+            ksp.solve(b, x)
+            best = min(best, time.perf_counter() - t0)
+            ksp.destroy()
+            b.destroy()
+            x.destroy()
+        return self.domain.comm.allreduce(best, op=MPI.MAX)
+
     def displacement_increment(self) -> np.ndarray:
         """Δu at the geometry nodes, shape (n_nodes, 2)."""
         du = self.w.x.array[self.v_map].reshape(-1, 2)

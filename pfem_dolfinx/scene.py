@@ -213,6 +213,14 @@ class SolverSection:
     max_iterations: int = _f(
         25, "Maximum Newton iterations per step (snes_max_it unless the PETSc table sets it).", ge=1
     )
+    heat_exchange_tol_K: float = _f(
+        1e-2,
+        "The staggered workpiece–tool heat exchange stops when the tool's contact-surface "
+        "temperatures change by at most this (the exchange is conservative at every pass).",
+        unit="K",
+        gt=0.0,
+        kinds=("cutting",),
+    )
 
 
 @dataclass(frozen=True)

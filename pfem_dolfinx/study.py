@@ -33,7 +33,13 @@ from typing import Any
 from pfem_dolfinx import scene as scene_mod
 from pfem_dolfinx.errors import InputError
 
-__all__ = ["accuracy_variants", "effects_variants", "register"]
+__all__ = [
+    "STABILITY_CASES",
+    "STABILITY_TRAVEL",
+    "accuracy_variants",
+    "effects_variants",
+    "register",
+]
 
 EFFECTS: list[tuple[str, list[str], Any]] = [
     # (label, overrides, applicable(scene) -> bool)
@@ -47,6 +53,24 @@ EFFECTS: list[tuple[str, list[str], Any]] = [
     ("remesh every 2 steps", ["remesh.every_steps=2"], lambda s: True),
     ("remesh every 4 steps", ["remesh.every_steps=4"], lambda s: True),
 ]  # fmt: skip
+
+
+# The stability suite (issue 7, docs/stability.md, tests/test_stability.py): one hard change at a
+# time to the coarse test-2 cut, over STABILITY_TRAVEL of tool travel.
+STABILITY_TRAVEL = ["cut.length_m=0.25e-3", "output.fields=false", "output.png=false"]
+STABILITY_CASES: dict[str, list[str]] = {
+    "speed 30 m/min": ["cut.speed_m_per_min=30.0"],
+    "speed 1000 m/min": ["cut.speed_m_per_min=1000.0"],
+    "feed 0.02 mm": ["cut.feed_mm=0.02", "mesh.tip_size_m=5e-6", "mesh.size_m=100e-6"],
+    "feed 0.3 mm": ["cut.feed_mm=0.3"],
+    "edge radius 5 µm": ["tool.edge_radius_m=5e-6"],
+    "edge radius 80 µm": ["tool.edge_radius_m=80e-6"],
+    "rake −20°": ["tool.rake_angle_deg=-20.0"],
+    "rake +20°": ["tool.rake_angle_deg=20.0"],
+    "μ = 0": ["contact.friction=0.0"],
+    "μ = 1": ["contact.friction=1.0"],
+    "initial temperature 600 °C": ["initial.temperature_C=600.0"],
+}
 
 
 def register(sub: Any) -> None:

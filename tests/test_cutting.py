@@ -182,3 +182,28 @@ def test_shear_angle_relation():
 def test_impossible_cuts_fail_before_computing(override, key):
     with pytest.raises(InputError, match=key.replace(".", r"\.")):
         scene_mod.load(DEMO, [override])
+
+
+@pytest.mark.mpi
+def test_parallel_cut_follows_the_serial_one():
+    """Under ``mpiexec -n 2``: the distributed cut gives the serial forces. Bit for bit (1e-10)
+    until the first remesh at which a threshold decision (insert this edge, smooth that node)
+    flips on a roundoff difference of the distributed assembly; after it, the two runs are two
+    meshes of the same resolution, measured ≤ 3.4e-4 apart (docs/parallel.md). Bound: 2e-3, a
+    tenth of the difference between the demo's and test 2's resolution (docs/validation.md)."""
+    import tempfile
+
+    comm = MPI.COMM_WORLD
+    scene = scene_mod.load(
+        DEMO, ["cut.length_m=0.06e-3", "output.fields=false", "output.png=false"]
+    )
+    shared = Path(comm.bcast(tempfile.mkdtemp() if comm.rank == 0 else None, root=0))
+    assert run_scene(scene, shared / "parallel", comm=comm) == 0
+    mine = Path(tempfile.mkdtemp())
+    assert run_scene(scene, mine / "serial", comm=MPI.COMM_SELF) == 0
+    par = np.genfromtxt(shared / "parallel" / "forces.csv", delimiter=",", names=True)
+    ser = np.genfromtxt(mine / "serial" / "forces.csv", delimiter=",", names=True)
+    assert len(par) == len(ser)
+    scale = np.abs(ser["Fc_N"]).max()
+    np.testing.assert_allclose(par["Fc_N"], ser["Fc_N"], rtol=2e-3, atol=1e-3 * scale)
+    np.testing.assert_allclose(par["Ff_N"], ser["Ff_N"], rtol=2e-3, atol=1e-3 * scale)

@@ -27,25 +27,13 @@ from mpi4py import MPI
 from pfem_dolfinx import scene as scene_mod
 from pfem_dolfinx.errors import RunFailed
 from pfem_dolfinx.runner import run_scene
+from pfem_dolfinx.study import STABILITY_CASES, STABILITY_TRAVEL
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = ROOT / "cases" / "cutting_demo.toml"
 COOK = ROOT / "cases" / "cook_membrane.toml"
-TRAVEL = ["cut.length_m=0.25e-3", "output.fields=false", "output.png=false"]
-
-CASES = {
-    "speed 30 m/min": ["cut.speed_m_per_min=30.0"],
-    "speed 1000 m/min": ["cut.speed_m_per_min=1000.0"],
-    "feed 0.02 mm": ["cut.feed_mm=0.02", "mesh.tip_size_m=5e-6", "mesh.size_m=100e-6"],
-    "feed 0.3 mm": ["cut.feed_mm=0.3"],
-    "edge radius 5 µm": ["tool.edge_radius_m=5e-6"],
-    "edge radius 80 µm": ["tool.edge_radius_m=80e-6"],
-    "rake −20°": ["tool.rake_angle_deg=-20.0"],
-    "rake +20°": ["tool.rake_angle_deg=20.0"],
-    "μ = 0": ["contact.friction=0.0"],
-    "μ = 1": ["contact.friction=1.0"],
-    "initial temperature 600 °C": ["initial.temperature_C=600.0"],
-}
+TRAVEL = STABILITY_TRAVEL
+CASES = STABILITY_CASES
 
 
 @pytest.mark.slow

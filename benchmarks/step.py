@@ -1,0 +1,56 @@
+"""Per-step time breakdown of the PFEM cut (issue 7), for cases/cutting_test2.toml.
+
+    .venv/bin/python benchmarks/step.py [--travel 0.3e-3] [--scene cases/cutting_test2.toml]
+
+Runs the scene over a short tool travel (no field series) and prints, per converged step: wall
+time, the phases of summary.json's ``time_breakdown_s`` (mechanics — of which the constitutive
+return map —, heat, remesh and transfer — of which the rank-0 remesh —, fold check, output,
+checkpoints), Newton iterations, and the reference of the speed target: one MUMPS factorization
+plus solve of the same mechanical system, measured in the same run (``lu_factor_solve_s``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scene", default=str(ROOT / "cases" / "cutting_test2.toml"))
+    p.add_argument("--travel", type=float, default=0.3e-3, help="tool travel (m)")
+    p.add_argument("--out", default=str(ROOT / "results" / "bench_step"))
+    args = p.parse_args()
+    cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", args.scene, "--out", args.out,
+           "--set", f"cut.length_m={args.travel!r}", "--set", "output.fields=false",
+           "--set", "output.png=false"]  # fmt: skip
+    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    s = json.loads((Path(args.out) / "summary.json").read_text())
+    steps = s["steps"]
+    tb = s["time_breakdown_s"]
+    print(f"scene {args.scene}, travel {args.travel:g} m: {steps} steps, "
+          f"{s['particles_mean']:.0f} particles (mean), wall {s['wall_time_s']:.1f} s")  # fmt: skip
+    print(f"{'phase':<22} {'total (s)':>10} {'per step (ms)':>14} {'calls':>8}")
+    per_step = s["wall_time_s"] / steps
+    for name in ("mechanics", "constitutive", "heat", "remesh_and_transfer", "remesh_rank0",
+                 "fold_check", "output", "checkpoint", "lu_reference"):  # fmt: skip
+        if name in tb:
+            v = tb[name]
+            print(f"{name:<22} {v['s']:>10.2f} {1e3 * v['s'] / steps:>14.1f} {v['calls']:>8}")
+    print(f"{'whole step':<22} {s['wall_time_s']:>10.2f} {1e3 * per_step:>14.1f}")
+    print(f"Newton iterations per step (mean): {s['newton_iterations_mean']:.2f}")
+    lu = s.get("lu_factor_solve_s")
+    if lu:
+        mech = tb["mechanics"]["s"] / steps
+        print(f"one MUMPS factorization + solve: {1e3 * lu:.1f} ms")
+        print(f"mechanics per step / that = {mech / lu:.1f}")
+        print(f"whole step / that = {per_step / lu:.1f} (target: <= 3)")
+
+
+if __name__ == "__main__":
+    main()
