@@ -55,6 +55,9 @@ def main() -> None:
     print("|---|---|---|---|---|---|---|---|---|")
     for k, name in enumerate(names):
         out = OUT / f"case{k}"
+        if not (out / "summary.json").is_file():
+            print(f"| {name} | rejected as input (pfem check) | – | – | – | – | – | – | – |")
+            continue
         s = json.loads((out / "summary.json").read_text())
         lines = (out / "forces.csv").read_text().splitlines()
         head, last = lines[0].split(","), lines[-1].split(",")

@@ -1,12 +1,17 @@
 """Per-step time breakdown of the PFEM cut (issue 7), for cases/cutting_test2.toml.
 
     .venv/bin/python benchmarks/step.py [--travel 0.3e-3] [--scene cases/cutting_test2.toml]
+    .venv/bin/mpiexec -n 2 .venv/bin/python benchmarks/step.py --soak 3000   # leak check
 
 Runs the scene over a short tool travel (no field series) and prints, per converged step: wall
 time, the phases of summary.json's ``time_breakdown_s`` (mechanics — of which the constitutive
 return map —, heat, remesh and transfer — of which the rank-0 remesh —, fold check, output,
 checkpoints), Newton iterations, and the reference of the speed target: one MUMPS factorization
 plus solve of the same mechanical system, measured in the same run (``lu_factor_solve_s``).
+
+``--soak N``: the coarse demo cut (cases/cutting_demo.toml) over 1 mm with Δt chosen for about N
+steps, a remesh each; prints the communicator probe and the resident memory every N/10 remeshes
+(issue 7: no growth above 10 %, no exhaustion of MPI communicators).
 """
 
 from __future__ import annotations
@@ -20,12 +25,58 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def soak(n: int) -> None:
+    import tempfile
+    import time
+
+    from mpi4py import MPI
+
+    from pfem_dolfinx import cutting, transfer
+    from pfem_dolfinx import scene as scene_mod
+    from pfem_dolfinx.output import RunOutput
+
+    comm = MPI.COMM_WORLD
+    overrides = [
+        "cut.length_m=1.0e-3",
+        f"time.motion_fraction={1.0e-3 / (n * 20e-6)!r}",
+        "output.png=false",
+        "output.fields=false",
+        "output.checkpoint_every=100000",
+    ]
+    s = scene_mod.load(ROOT / "cases" / "cutting_demo.toml", overrides)
+    out_dir = Path(comm.bcast(tempfile.mkdtemp() if comm.rank == 0 else None, root=0))
+    out = RunOutput(out_dir, s, extra_columns=cutting.extra_columns(s), comm=comm)
+    original = cutting._remesh
+    count = [0]
+
+    def probing(*args, **kwargs) -> None:
+        original(*args, **kwargs)
+        count[0] += 1
+        if count[0] % max(1, n // 10) == 0 or count[0] == 1:
+            slot = transfer.communicator_probe(comm)
+            rss = transfer.resident_memory_bytes() / 2**20
+            if comm.rank == 0:
+                print(f"remesh {count[0]:5d}: communicator slot {slot}, RSS {rss:.1f} MB")
+                sys.stdout.flush()
+
+    cutting._remesh = probing
+    t0 = time.perf_counter()
+    cutting.run(s, out)
+    out.close()
+    if comm.rank == 0:
+        print(f"{count[0]} remeshes on {comm.size} rank(s) in {time.perf_counter() - t0:.0f} s")
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scene", default=str(ROOT / "cases" / "cutting_test2.toml"))
     p.add_argument("--travel", type=float, default=0.3e-3, help="tool travel (m)")
     p.add_argument("--out", default=str(ROOT / "results" / "bench_step"))
+    p.add_argument("--soak", type=int, default=0, metavar="N", help="leak check, about N steps")
     args = p.parse_args()
+    if args.soak:
+        soak(args.soak)
+        return
     cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", args.scene, "--out", args.out,
            "--set", f"cut.length_m={args.travel!r}", "--set", "output.fields=false",
            "--set", "output.png=false"]  # fmt: skip

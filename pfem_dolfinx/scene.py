@@ -792,10 +792,10 @@ def _check_cutting(scene: Scene) -> None:
             f"tool.rake_angle_deg: expected 90 − rake − clearance ≥ 30° (wedge angle), "
             f"got {wedge:g}°"
         )
-    if tool.edge_radius_m > min(feed, 0.1 * min(tool.rake_length_m, tool.flank_length_m)):
+    if tool.edge_radius_m > 0.1 * min(tool.rake_length_m, tool.flank_length_m):
         raise InputError(
-            f"tool.edge_radius_m: expected at most min(feed, face lengths / 10) = "
-            f"{min(feed, 0.1 * min(tool.rake_length_m, tool.flank_length_m)):g} m, "
+            f"tool.edge_radius_m: expected at most a tenth of the modelled face lengths "
+            f"({0.1 * min(tool.rake_length_m, tool.flank_length_m):g} m), "
             f"got {tool.edge_radius_m:g}"
         )
     if tool.rake_length_m < 2.0 * feed:

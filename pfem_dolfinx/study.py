@@ -64,7 +64,7 @@ STABILITY_CASES: dict[str, list[str]] = {
     "feed 0.02 mm": ["cut.feed_mm=0.02", "mesh.tip_size_m=5e-6", "mesh.size_m=100e-6"],
     "feed 0.3 mm": ["cut.feed_mm=0.3"],
     "edge radius 5 µm": ["tool.edge_radius_m=5e-6"],
-    "edge radius 80 µm": ["tool.edge_radius_m=80e-6"],
+    "edge radius 80 µm": ["tool.edge_radius_m=80e-6", "tool.flank_length_m=1.0e-3"],
     "rake −20°": ["tool.rake_angle_deg=-20.0"],
     "rake +20°": ["tool.rake_angle_deg=20.0"],
     "μ = 0": ["contact.friction=0.0"],
