@@ -68,7 +68,6 @@ from pfem_dolfinx.output import RunOutput
 from pfem_dolfinx.particles import ParticleCloud
 from pfem_dolfinx.pfem_core import (
     STATE_WIDTH,
-    TAYLOR_QUINNEY,
     ZERO_C_IN_K,
     ContactSolve,
     MeshContext,
@@ -498,31 +497,22 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         if not np.all(np.isfinite(step.state.tau_dev)):
             raise StepFailed("non-finite stress")
         if mesh.heat is not None:
-            mesh.source.x.array[:] = TAYLOR_QUINNEY * step.state.plastic_power
-            x_n = mesh.domain.geometry.x.copy()
-            mesh.domain.geometry.x[:, :2] += step.displacement_increment()
-            try:
-                with timers("heat"):
-                    if tool_heat:
-                        s = {"tool": coordinate(found.x_end - setup.tool.offset(t + dt))}
-                        run_ctx["heat_iterations"] = solve_heat_with_bodies(
-                            mesh, found, tool_heat, s, dt,
-                            h_c=tl.contact_conductance_W_per_m2K,
-                            tol_K=scene.solver.heat_exchange_tol_K,
-                        )  # fmt: skip
-                    else:
-                        mesh.heat.solve(dt)
-            finally:
-                mesh.domain.geometry.x[:] = x_n
+
+            def heat() -> int:
+                if not tool_heat:
+                    return mesh.heat.solve(dt)
+                s = {"tool": coordinate(found.x_end - setup.tool.offset(t + dt))}
+                return solve_heat_with_bodies(
+                    mesh, found, tool_heat, s, dt, h_c=tl.contact_conductance_W_per_m2K,
+                    tol_K=scene.solver.heat_exchange_tol_K,
+                )  # fmt: skip
+
+            with timers("heat"):
+                run_ctx["heat_iterations"] = mesh.solve_heat_at_end(heat)
         return StepResult(iterations=its)
 
     def restore() -> None:
-        mesh: MeshContext = run_ctx["mesh"]
-        mesh.step.reject()
-        if mesh.heat is not None:
-            mesh.heat.restore()
-        for body in tool_heat.values():
-            body.heat.restore()
+        run_ctx["mesh"].restore(tool_heat.values())
         run_ctx["failures"] = run_ctx.get("failures", 0) + 1
         if run_ctx["failures"] % _RESCUE_AFTER == 0:
             # the same converged state on a mesh rebuilt with the contact nodes unprotected and

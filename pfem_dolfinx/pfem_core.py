@@ -43,7 +43,7 @@ from pfem_dolfinx.particles import ParticleCloud
 from pfem_dolfinx.scene import Scene
 from pfem_dolfinx.stepping import StepFailed
 from pfem_dolfinx.thermal import HeatForms, HeatStep
-from pfem_dolfinx.thermal_contact import ConductingBody, exchange_powers, face_powers
+from pfem_dolfinx.thermal_contact import ConductingBody, face_powers
 
 __all__ = [
     "ContactSolve",
@@ -244,6 +244,29 @@ class MeshContext:
         """Store the converged Δu / dt (call before the step is accepted)."""
         self.velocity = self.node_increment() / dt
         self.du.x.array[:] = self.velocity.ravel()
+
+    def solve_heat_at_end(self, solve: Callable[[], Any]) -> Any:
+        """Run ``solve`` (the heat step of the attempt) on the configuration of t_{n+1} (SPEC §5),
+        where the plastic power (per current volume) lives, with the source 0.9 dev τ : d_p of the
+        current iterate; the mesh moves for good only when the step is accepted, so the positions
+        come back afterwards. Returns what ``solve`` returns."""
+        step = self.step
+        self.source.x.array[:] = TAYLOR_QUINNEY * step.state.plastic_power
+        x_n = self.domain.geometry.x.copy()
+        self.domain.geometry.x[:, :2] += step.displacement_increment()
+        try:
+            return solve()
+        finally:
+            self.domain.geometry.x[:] = x_n
+
+    def restore(self, bodies: Any = ()) -> None:
+        """Back to the last converged state: Δu guess, p, the heat of this mesh and of the
+        conducting ``bodies``."""
+        self.step.reject()
+        if self.heat is not None:
+            self.heat.restore()
+        for body in bodies:
+            body.heat.restore()
 
     def dirichlet(self, blocks: np.ndarray, comp: int, values: Any) -> fem.DirichletBC:
         """Δu_comp = values on the nodes ``blocks`` (V block indices).
@@ -611,75 +634,33 @@ def solve_heat_with_bodies(
 ) -> int:
     """Workpiece and conducting bodies to the coupled solution through the contact conductance.
 
-    Staggered (Gauss–Seidel) iterations: the exchanged powers of the workpiece's contact nodes
-    with each body's surface, at the current temperatures, then both heat solves, until the
-    contact-surface temperatures change by less than ``tol_K``.
+    Staggered passes with the workpiece side implicit (a nodal Robin condition,
+    ``HeatForms(robin=True)``): the workpiece solves with β = h_c and T_far = the bodies' surface
+    temperature at its contact nodes; the power each node then exchanges, h_c ℓ (T_far − T), goes
+    with the opposite sign onto the body's surface
+    (:func:`pfem_dolfinx.thermal_contact.face_powers`), and the body solves. Conservative at every
+    pass. The surface temperature the next pass uses is Aitken-relaxed (Küttler & Wall 2008): the
+    plain iteration converges monotonically but slowly (factor 0.8–0.9 per pass with a
+    conductance of 1e7 W m⁻² K⁻¹; a fully explicit exchange needed more than 60 passes).
 
     Args:
-        mesh: The workpiece mesh context (its heat step has a boundary source).
+        mesh: The workpiece mesh context (its heat step has the Robin term and a boundary source).
         contact: The converged contact solve of the step (active nodes, lengths, friction heat).
         bodies: Conducting bodies by the name of their contact body in ``contact.results``.
         surface_s: Per body, the surface coordinate of ``contact.blocks`` (m).
         dt: Time step (s).
         h_c: Contact conductance (W m⁻² K⁻¹).
+        tol_K: The passes stop when the bodies' surface temperatures change by at most this.
+        max_iterations: Largest number of passes.
 
     Returns:
-        The number of staggered iterations.
+        The number of staggered passes.
 
     Raises:
-        StepFailed: When the iterations do not converge.
+        StepFailed: When the passes do not converge.
     """
-    comm = mesh.domain.comm
-    dofs = mesh.block_to_T[contact.blocks]
-    length = np.maximum(contact.length, 1e-300)
-    if getattr(mesh, "robin", None) is not None:
-        return _heat_robin(mesh, contact, bodies, surface_s, dt, h_c, tol_K, max_iterations)
-    previous = None
-    for it in range(1, max_iterations + 1):
-        T_blk = mesh.heat.T.x.array[dofs]
-        total = contact.heat_in.copy()
-        for name, body in bodies.items():
-            p_node, p_face = exchange_powers(
-                body, surface_s[name], T_blk, contact.length, contact.results[name].active,
-                contact.owned, h_c=h_c,
-            )  # fmt: skip
-            total += p_node
-            body.set_power(p_face)
-        mesh.heat_in.x.array[:] = 0.0
-        mesh.heat_in.x.array[dofs] = total / length
-        mesh.heat.solve(dt)
-        for body in bodies.values():
-            body.heat.solve(dt)
-        probe = np.concatenate(
-            [mesh.heat.T.x.array[dofs]] + [b.face_temperature() for b in bodies.values()]
-        )
-        if previous is not None:
-            change = comm.allreduce(float(np.max(np.abs(probe - previous), initial=0.0)), MPI.MAX)
-            if change <= tol_K:
-                return it
-        previous = probe
-    raise StepFailed("workpiece–tool heat exchange did not converge")
-
-
-def _heat_robin(
-    mesh: MeshContext,
-    contact: ContactSolve,
-    bodies: dict[str, ConductingBody],
-    surface_s: dict[str, np.ndarray],
-    dt: float,
-    h_c: float,
-    tol_K: float,
-    max_iterations: int,
-) -> int:
-    """The staggered exchange with the workpiece side implicit (nodal Robin condition).
-
-    Each pass: the workpiece solves with β = h_c and T_far = the bodies' surface temperature at
-    its contact nodes; the power each node then exchanges, h_c ℓ (T_far − T), goes with the
-    opposite sign onto the body's surface (:func:`pfem_dolfinx.thermal_contact.face_powers`),
-    and the body solves. Conservative at every pass. The surface temperature the next pass
-    uses is Aitken-relaxed (Küttler & Wall 2008): the plain iteration converges monotonically
-    but slowly (factor 0.8–0.9 per pass with a conductance of 1e7 W m⁻² K⁻¹).
-    """
+    if getattr(mesh, "robin", None) is None:
+        raise ValueError("solve_heat_with_bodies needs HeatForms(robin=True)")
     dofs = mesh.block_to_T[contact.blocks]
     length = np.maximum(contact.length, 1e-300)
     beta, T_far = mesh.robin

@@ -68,7 +68,6 @@ from pfem_dolfinx.contact import ContactParameters, NodalContact
 from pfem_dolfinx.mechanics import MechanicsForms
 from pfem_dolfinx.output import RunOutput
 from pfem_dolfinx.pfem_core import (
-    TAYLOR_QUINNEY,
     ZERO_C_IN_K,
     ContactSolve,
     MeshContext,
@@ -308,28 +307,18 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         if not np.all(np.isfinite(step.state.tau_dev)):
             raise StepFailed("non-finite stress")
         if mesh.heat is not None:
-            # heat on the configuration of t_{n+1} (SPEC §5), where the plastic power (per current
-            # volume) lives; the mesh moves for good in accept(), so the positions come back
-            mesh.source.x.array[:] = TAYLOR_QUINNEY * step.state.plastic_power
-            x_n = mesh.domain.geometry.x.copy()
-            mesh.domain.geometry.x[:, :2] += step.displacement_increment()
-            try:
-                with timers("heat"):
-                    if platens_heat:
-                        its = max(its, solve_heat_with_platens(mesh, dt))
-                    else:
-                        its = max(its, mesh.heat.solve(dt))
-            finally:
-                mesh.domain.geometry.x[:] = x_n
+
+            def heat() -> int:
+                if platens_heat:
+                    return solve_heat_with_platens(mesh, dt)
+                return mesh.heat.solve(dt)
+
+            with timers("heat"):
+                its = max(its, mesh.solve_heat_at_end(heat))
         return StepResult(iterations=its)
 
     def restore() -> None:
-        mesh: MeshContext = run_ctx["mesh"]
-        mesh.step.reject()
-        if mesh.heat is not None:
-            mesh.heat.restore()
-        for platen in platens_heat.values():
-            platen.heat.restore()
+        run_ctx["mesh"].restore(platens_heat.values())
 
     def accept(t: float, dt: float, result: StepResult) -> None:
         mesh: MeshContext = run_ctx["mesh"]
