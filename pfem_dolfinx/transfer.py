@@ -10,7 +10,11 @@
   ``fem.create_interpolation_data`` / ``Function.interpolate_nonmatching``: each new cell takes the
   value of the old cell containing its centroid, so an unchanged cell keeps its value bit for bit.
   Centroids outside the old mesh (dolfinx would return 0 there) take the value of the nearest old
-  cell, found by an explicit search over all ranks, and are counted.
+  cell, found by an explicit search over all ranks, and are counted. The point search runs on the
+  two geometries scaled by a power of two (:func:`_unit_scaled`): dolfinx 0.11 accepts a point
+  within an *absolute* distance of about 1e-8 of a cell as inside it (FEniCS/dolfinx#4450), which
+  at metre coordinates and micrometre cells is a fraction 1e-3 of a cell, so a centroid near an old
+  edge could take the neighbour's value, and on 2 ranks a different neighbour than in serial.
 * :func:`compile_forms` / :func:`forms_on_mesh`: forms compiled once (``fem.compile_form``) and
   instantiated on each new mesh (``fem.create_form``): no JIT per remesh.
 * :func:`communicator_probe` and :func:`resident_memory_bytes`: leak checks for long runs.
@@ -22,9 +26,11 @@ in one context that it drops at the next remesh; then ``gc.collect()`` frees the
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import math
 import resource
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 
 import basix.ufl
 import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
@@ -338,7 +344,11 @@ def transfer_cell_data(
     n_out_global = 0
     max_dist = 0.0
     if n_interp:
-        data = fem.create_interpolation_data(V_new, olds[0].function_space, cells, padding=padding)
+        msh_old = olds[0].function_space.mesh
+        with _unit_scaled((msh_old, msh_new)) as scale:
+            data = fem.create_interpolation_data(
+                V_new, olds[0].function_space, cells, padding=padding * scale
+            )
         for fo, fn in zip(olds, news, strict=True):
             fn.interpolate_nonmatching(fo, cells, data)
         # the DG0 interpolation point of a cell is its centroid, sent in the order of `cells`
@@ -356,6 +366,32 @@ def transfer_cell_data(
         n_outside=n_out_global,
         max_outside_distance=max_dist,
     )
+
+
+@contextlib.contextmanager
+def _unit_scaled(meshes: Sequence[dmesh.Mesh]) -> Iterator[float]:
+    """Scale the geometries of ``meshes`` in place so that their shortest cell edge is in [1, 2).
+
+    The factor is a power of two, so the scaling and its undoing are exact: the coordinates are
+    bit for bit the same afterwards. Yields the factor.
+    """
+    h = math.inf
+    for msh in meshes:
+        tdim = msh.topology.dim
+        n = msh.topology.index_map(tdim).size_local
+        X = msh.geometry.x[msh.geometry.dofmaps[0][:n]]
+        if n:
+            e = np.linalg.norm(X - np.roll(X, 1, axis=1), axis=2)
+            h = min(h, float(e.min()))
+    h = meshes[0].comm.allreduce(h, op=MPI.MIN)
+    scale = 2.0 ** (-math.floor(math.log2(h))) if 0.0 < h < math.inf else 1.0
+    for msh in meshes:
+        msh.geometry.x[:] *= scale
+    try:
+        yield scale
+    finally:
+        for msh in meshes:
+            msh.geometry.x[:] /= scale
 
 
 def _fill_from_nearest(

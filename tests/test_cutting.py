@@ -186,11 +186,11 @@ def test_impossible_cuts_fail_before_computing(override, key):
 
 @pytest.mark.mpi
 def test_parallel_cut_follows_the_serial_one():
-    """Under ``mpiexec -n 2``: the distributed cut gives the serial forces. Bit for bit (1e-10)
-    until the first remesh at which a threshold decision (insert this edge, smooth that node)
-    flips on a roundoff difference of the distributed assembly; after it, the two runs are two
-    meshes of the same resolution, measured ≤ 3.4e-4 apart (docs/parallel.md). Bound: 2e-3, a
-    tenth of the difference between the demo's and test 2's resolution (docs/validation.md)."""
+    """Under ``mpiexec -n 2``: the distributed cut gives the serial forces within 1e-6 (issue 7).
+    The two differ only by the order of floating-point sums (assembly, MUMPS): measured ≤ 1e-10
+    over 30 steps and 30 remeshes (docs/parallel.md). Before the scaled point search of the cell
+    transfer, a centroid near an old edge could take a different old cell on 2 ranks and the
+    runs parted by 3e-4 after a few remeshes."""
     import tempfile
 
     comm = MPI.COMM_WORLD
@@ -205,5 +205,5 @@ def test_parallel_cut_follows_the_serial_one():
     ser = np.genfromtxt(mine / "serial" / "forces.csv", delimiter=",", names=True)
     assert len(par) == len(ser)
     scale = np.abs(ser["Fc_N"]).max()
-    np.testing.assert_allclose(par["Fc_N"], ser["Fc_N"], rtol=2e-3, atol=1e-3 * scale)
-    np.testing.assert_allclose(par["Ff_N"], ser["Ff_N"], rtol=2e-3, atol=1e-3 * scale)
+    np.testing.assert_allclose(par["Fc_N"], ser["Fc_N"], rtol=1e-6, atol=1e-9 * scale)
+    np.testing.assert_allclose(par["Ff_N"], ser["Ff_N"], rtol=1e-6, atol=1e-9 * scale)

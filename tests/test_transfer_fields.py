@@ -177,6 +177,51 @@ def test_dg0_takes_the_value_of_the_containing_old_cell():
 
 
 @pytest.mark.mpi
+@pytest.mark.parametrize("scale", [1.0, 1e-4])
+def test_dg0_location_is_exact_at_any_length_scale(scale):
+    """The containing cell is found at micrometre cells in metre coordinates (the cutting case,
+    scale 1e-4: 5 µm cells) as at unit size, on any number of ranks. dolfinx 0.11 alone accepts
+    a point within an absolute ~1e-8 of a cell (FEniCS/dolfinx#4450): at 5 µm cells that is
+    2e-3 of a cell, and a centroid near an old edge took the neighbour's value."""
+    h = 0.05
+    cloud, cells = _square(h)
+    cloud.x = _pure_strain(cloud.x, 0.3)
+    r = remesh(cloud, cells, params=RemeshParameters(h0=h))
+    old_vals = np.arange(cells.shape[0], dtype=float)
+    m0 = tr.build_mesh(COMM, *_on_root(scale * cloud.x, cells))
+    m1 = tr.build_mesh(COMM, *_on_root(scale * r.cloud.x, r.cells))
+    x0 = m0.geometry.x.copy()
+    f0 = _dg0_from_input(m0, old_vals)
+    f1 = fem.Function(fem.functionspace(m1, ("DG", 0)))
+    tr.transfer_cell_data(f0, f1)
+    assert np.array_equal(m0.geometry.x, x0)  # the scaled search leaves the geometry bit for bit
+    new_vals = tr.gather_cell_data(f1)
+    if ROOT:
+        cell, bary, _ = locate(r.cloud.x[r.cells].mean(axis=1), cloud.x, cells)
+        clear = bary.min(axis=1) > 1e-7  # 10x the relative tolerance left after the scaling
+        np.testing.assert_array_equal(new_vals[clear], old_vals[cell[clear]])
+
+
+@pytest.mark.mpi
+def test_point_just_inside_a_cell_is_not_given_to_its_neighbour():
+    """Two 10 µm cells split by a diagonal; a new cell's centroid 2e-10 m (2e-5 of a cell) inside
+    the second-listed one. dolfinx 0.11 alone gives it the first cell's value."""
+    h = 1e-5
+    xo = np.array([[0, 0], [h, 0], [h, h], [0, h]], dtype=float)
+    co = np.array([[0, 2, 3], [0, 1, 2]])  # above, then below the diagonal
+    c = 0.5 * h + 2e-10 * np.array([1.0, -1.0]) / np.sqrt(2.0)  # below
+    ang = np.array([0.3, 2.4, 4.5])
+    xn = c + 0.1 * h * np.column_stack([np.cos(ang), np.sin(ang)])
+    xn += c - xn.mean(axis=0)
+    m0 = tr.build_mesh(COMM, *_on_root(xo, co))
+    m1 = tr.build_mesh(COMM, *_on_root(xn, np.array([[0, 1, 2]])))
+    f0 = _dg0_from_input(m0, np.array([1.0, 2.0]))
+    f1 = fem.Function(fem.functionspace(m1, ("DG", 0)))
+    tr.transfer_cell_data(f0, f1)
+    assert COMM.allreduce(float(np.max(f1.x.array, initial=0.0)), op=MPI.MAX) == 2.0
+
+
+@pytest.mark.mpi
 def test_centroids_outside_the_old_mesh_take_the_nearest_cell():
     cloud, cells = _square(0.1)
     big, big_cells = mesh_polygon(
