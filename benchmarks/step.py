@@ -5,9 +5,10 @@
 
 Runs the scene over a short tool travel (no field series) and prints, per converged step: wall
 time, the phases of summary.json's ``time_breakdown_s`` (mechanics — of which the constitutive
-return map —, heat, remesh and transfer — of which the rank-0 remesh —, fold check, output,
-checkpoints), Newton iterations, and the reference of the speed target: one MUMPS factorization
-plus solve of the same mechanical system, measured in the same run (``lu_factor_solve_s``).
+return map, the residual and the Jacobian assembly, and the rest: linear solves and SNES —,
+heat, remesh and transfer — of which the rank-0 remesh —, fold check, output, checkpoints),
+Newton iterations, and the reference of the speed target: one MUMPS factorization plus solve
+of the same mechanical system, measured in the same run (``lu_factor_solve_s``).
 
 ``--soak N``: the coarse demo cut (cases/cutting_demo.toml) over 1 mm with Δt chosen for about N
 steps, a remesh each; prints the communicator probe and the resident memory every N/10 remeshes
@@ -88,11 +89,16 @@ def main() -> None:
           f"{s['particles_mean']:.0f} particles (mean), wall {s['wall_time_s']:.1f} s")  # fmt: skip
     print(f"{'phase':<22} {'total (s)':>10} {'per step (ms)':>14} {'calls':>8}")
     per_step = s["wall_time_s"] / steps
-    for name in ("mechanics", "constitutive", "heat", "remesh_and_transfer", "remesh_rank0",
+    parts = ("constitutive", "residual_assembly", "jacobian_assembly")
+    for name in ("mechanics", *parts, "heat", "remesh_and_transfer", "remesh_rank0",
                  "fold_check", "output", "checkpoint", "lu_reference"):  # fmt: skip
         if name in tb:
             v = tb[name]
-            print(f"{name:<22} {v['s']:>10.2f} {1e3 * v['s'] / steps:>14.1f} {v['calls']:>8}")
+            label = f"  {name}" if name in (*parts, "remesh_rank0") else name
+            print(f"{label:<22} {v['s']:>10.2f} {1e3 * v['s'] / steps:>14.1f} {v['calls']:>8}")
+        if name == parts[-1] and "mechanics" in tb:
+            rest = tb["mechanics"]["s"] - sum(tb[k]["s"] for k in parts if k in tb)
+            print(f"{'  linear solves, rest':<22} {rest:>10.2f} {1e3 * rest / steps:>14.1f}")
     print(f"{'whole step':<22} {s['wall_time_s']:>10.2f} {1e3 * per_step:>14.1f}")
     print(f"Newton iterations per step (mean): {s['newton_iterations_mean']:.2f}")
     lu = s.get("lu_factor_solve_s")

@@ -22,6 +22,7 @@ f τ_n fᵀ is held fixed in D (its effect is of relative order ‖τ_n‖/μ �
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import weakref
@@ -46,7 +47,13 @@ from pfem_dolfinx.materials import MaterialModel, MaterialState
 from pfem_dolfinx.nonlinear import MECHANICS_PREFIX, SnesSolver, SolveInfo
 from pfem_dolfinx.timing import Timers
 
-__all__ = ["InadmissibleIterate", "MechanicsForms", "MechanicsStep", "almansi_voigt"]
+__all__ = [
+    "InadmissibleIterate",
+    "MechanicsForms",
+    "MechanicsStep",
+    "almansi_voigt",
+    "inverse_2x2",
+]
 
 log = logging.getLogger("pfem_dolfinx")
 
@@ -60,13 +67,28 @@ class InadmissibleIterate(Exception):
     """A Newton iterate that the stress update cannot accept (det f ≤ 0 somewhere)."""
 
 
+def inverse_2x2(a: np.ndarray) -> np.ndarray:
+    """Inverse of each 2×2 matrix of ``a`` (n, 2, 2), in closed form (adjugate / determinant).
+
+    Several times faster than ``np.linalg.inv`` on many small matrices (no LAPACK call per
+    matrix); a singular matrix gives inf/nan, never an exception.
+    """
+    det = a[:, 0, 0] * a[:, 1, 1] - a[:, 0, 1] * a[:, 1, 0]
+    out = np.empty_like(a)
+    out[:, 0, 0] = a[:, 1, 1]
+    out[:, 1, 1] = a[:, 0, 0]
+    out[:, 0, 1] = -a[:, 0, 1]
+    out[:, 1, 0] = -a[:, 1, 0]
+    return out / det[:, None, None]
+
+
 def almansi_voigt(f: np.ndarray) -> np.ndarray:
     """Incremental Almansi strain e = ½(1 − f⁻ᵀ f⁻¹) of in-plane gradients f (n, 2, 2).
 
     Returns:
         ``[e_xx, e_yy, e_zz = 0, 2 e_xy]`` (engineering shear), shape (n, 4).
     """
-    finv = np.linalg.inv(f)
+    finv = inverse_2x2(f)
     binv = np.einsum("nki,nkj->nij", finv, finv)  # f⁻ᵀ f⁻¹
     e = 0.5 * (np.eye(2) - binv)
     out = np.zeros((f.shape[0], 4))
@@ -123,11 +145,16 @@ class MechanicsForms:
         du, p = ufl.split(c["w"])
         v, q = ufl.TestFunctions(spaces["W"])
         dx = ufl.Measure("dx", domain=domain)
+        # The momentum integrand (∇w f⁻¹):(s + p 1) det f and its derivative are of degree 1 on
+        # P1 (f, s and D are constant per cell, p is linear): the centroid rule is exact. UFL's
+        # estimate (2, from the mass terms) would evaluate the inverse, the determinant and the
+        # tangent contraction at three points: the Jacobian assembly was 2x slower for nothing.
+        dx_momentum = ufl.Measure("dx", domain=domain, metadata={"quadrature_degree": 1})
         f = ufl.Identity(2) + ufl.grad(du)
 
         def residual(s4: ufl.core.expr.Expr, w_test: Any, q_test: Any) -> ufl.Form:
             sigma = _in_plane(s4) + p * ufl.Identity(2)
-            F = momentum_updated_lagrangian(w_test, sigma, du, dx=dx)
+            F = momentum_updated_lagrangian(w_test, sigma, du, dx=dx_momentum)
             if q_test is not None:
                 F += mass_form(
                     p,
@@ -283,7 +310,7 @@ class MechanicsStep:
         du = self.w.x.array[self.v_map].reshape(-1, 2)[self._cell_v]
         Jm = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=2)  # columns x1-x0, x2-x0
         G = np.stack([du[:, 1] - du[:, 0], du[:, 2] - du[:, 0]], axis=2)
-        return G @ np.linalg.inv(Jm)
+        return G @ inverse_2x2(Jm)
 
     def cell_mean_p_n(self) -> np.ndarray:
         """p_n at the cell centroids (the mean of the three nodal values of P1)."""
@@ -342,14 +369,16 @@ class MechanicsStep:
             if me().domain.comm.allreduce(bad, op=MPI.LOR):
                 b_.set(np.nan)
                 return
-            assemble(snes_, x, b_, *(args or ()), **(kargs or {}))
-            me()._add_nodal_load_residual(b_)
+            with me()._timed("residual_assembly"):
+                assemble(snes_, x, b_, *(args or ()), **(kargs or {}))
+                me()._add_nodal_load_residual(b_)
 
         A, P, (jac, jargs, jkargs) = snes.getJacobian()
 
         def jacobian(snes_: Any, x: Any, A_: Any, P_: Any) -> None:
-            jac(snes_, x, A_, P_, *(jargs or ()), **(jkargs or {}))
-            me()._add_nodal_load_jacobian(A_)
+            with me()._timed("jacobian_assembly"):
+                jac(snes_, x, A_, P_, *(jargs or ()), **(jkargs or {}))
+                me()._add_nodal_load_jacobian(A_)
 
         def converged(snes_: Any, it: int, norms: tuple[float, float, float]) -> int:
             return me()._converged(snes_, it, norms)
@@ -440,12 +469,13 @@ class MechanicsStep:
             return int(PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT)
         return 0
 
+    def _timed(self, phase: str) -> contextlib.AbstractContextManager:
+        """The driver's timer of ``phase`` (a part of ``mechanics``), or a no-op."""
+        return contextlib.nullcontext() if self.timers is None else self.timers(phase)
+
     def _constitutive(self) -> None:
         """Return map at every cell for the current iterate; fills s_k, e_k, D_k."""
-        if self.timers is not None:
-            with self.timers("constitutive"):
-                self._return_map()
-        else:
+        with self._timed("constitutive"):
             self._return_map()
 
     def _return_map(self) -> None:

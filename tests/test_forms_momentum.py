@@ -187,3 +187,38 @@ def test_volumetric_increment_is_objective():
     # det R = 1: ln det f = 0 to roundoff, while div Δu = 2 (cos θ − 1) ≈ −0.35 is spurious.
     assert abs(total(volumetric_strain_increment(du))) <= 100 * EPS
     assert total(ufl.div(du)) == pytest.approx(2 * (np.cos(theta) - 1), rel=1e-12)
+
+
+@pytest.mark.mpi
+def test_centroid_rule_is_exact_for_the_p1_momentum_terms():
+    """On P1 the momentum integrand (∇w f⁻¹):(s + p 1) det f is of degree 1 (f and s constant
+    per cell, p linear), so the one-point rule the PFEM step uses (``MechanicsForms``) gives the
+    residual and the Jacobian of the default degree-2 rule to roundoff, at a finite increment."""
+    domain, W, w, u, p, v, q, dx, _ = _setup()
+    _smooth_increment(w, 0.2)
+    S = fem.functionspace(domain, ("DG", 0, (2, 2)))
+    s = fem.Function(S)
+    rng = np.random.default_rng(3)
+    s.x.array[:] = rng.normal(size=s.x.array.size)
+    s.x.scatter_forward()
+    sym = 0.5 * (s + s.T)
+    dx1 = ufl.Measure("dx", domain=domain, metadata={"quadrature_degree": 1})
+    dx2 = ufl.Measure("dx", domain=domain, metadata={"quadrature_degree": 2})
+    F1, F2 = (
+        momentum_updated_lagrangian(v, sym + p * ufl.Identity(2), u, dx=m) for m in (dx1, dx2)
+    )
+    b1, b2 = _vec(F1), _vec(F2)
+    assert (b1 - b2).norm() <= 1e3 * EPS * b2.norm()
+    dw = ufl.TrialFunction(W)
+    A1, A2 = (_mat(ufl.derivative(F, w, dw)) for F in (F1, F2))
+    A1.axpy(-1.0, A2)
+    assert A1.norm() <= 1e3 * EPS * A2.norm()
+
+
+def test_closed_form_2x2_inverse():
+    from pfem_dolfinx.mechanics import inverse_2x2
+
+    rng = np.random.default_rng(0)
+    a = rng.normal(size=(500, 2, 2)) + 3.0 * np.eye(2)
+    np.testing.assert_allclose(inverse_2x2(a) @ a, np.broadcast_to(np.eye(2), a.shape), atol=1e-12)
+    np.testing.assert_allclose(inverse_2x2(a), np.linalg.inv(a), rtol=1e-12, atol=1e-14)
