@@ -11,7 +11,7 @@ carries every field over:
 - nodal p and T by particle id (exact; inserted particles interpolate);
 - cell variables (the DG0 block of :func:`pack_state`) with
   :func:`pfem_dolfinx.transfer.transfer_cell_data` (unchanged cells bit for bit);
-- the nodal temperature is rescaled so that the stored heat ∫ ρc T dA is conserved
+- the nodal temperature is rescaled so that the stored heat ∫ ρc (T − T₀) dA is conserved
   (:func:`conserve_heat`).
 """
 
@@ -353,23 +353,31 @@ def _lumped_weights(x: np.ndarray, cells: np.ndarray) -> np.ndarray:
     return w
 
 
-def conserve_heat(old: ParticleCloud, old_cells: np.ndarray, result: rm.RemeshResult) -> None:
-    """Make the nodal temperature transfer of a remesh conserve ∫ T dA (hence the heat).
+def conserve_heat(
+    old: ParticleCloud, old_cells: np.ndarray, result: rm.RemeshResult, T0: float
+) -> None:
+    """Make the nodal temperature transfer of a remesh conserve the heat ∫ ρc (T − T₀) dA.
 
     Copying T by particle is exact where nothing changed, but inserting, removing and smoothing
     particles and reconnecting them changes the P1 integral where T has gradients. The rise
     above the coldest old temperature is rescaled by the factor that restores the integral
     (shape and ordering of T kept, nothing pushed below the coldest value); a uniform shift is
     the fallback when there is no rise yet.
+
+    The conserved integral is the heat above the reference temperature T₀, not ∫ T dA: a remesh
+    changes the area by a little (≈ 1e-7 of it per remesh, from the boundary), and conserving
+    ∫ T dA turned the reference enthalpy ρc T₀ ΔA of that area into heat in the rest of the
+    body: +2–3 % of the heat generated over a cut at T₀ = 293 K (the energy ledger's residual
+    before; docs/thermal.md).
     """
     new = result.cloud
     T = new.fields["T"]
     t_ref = float(np.min(old.fields["T"]))
-    before = float(_lumped_weights(old.x, old_cells) @ old.fields["T"])
+    before = float(_lumped_weights(old.x, old_cells) @ (old.fields["T"] - T0))
     w = _lumped_weights(new.x, result.cells)
     rise = float(w @ (T - t_ref))
-    target = before - t_ref * float(w.sum())
-    if rise > 1e-12 * abs(before):
+    target = before - (t_ref - T0) * float(w.sum())  # ∫ (T − t_ref) dA that gives `before`
+    if rise > 1e-12 * float(w.sum()) * max(abs(t_ref), 1.0) and target >= 0.0:
         T[:] = t_ref + (T - t_ref) * (target / rise)
     else:
         T += (target - rise) / float(w.sum())
@@ -494,7 +502,7 @@ def remesh_workpiece(
         if project is not None:
             _project_boundary(result, project)
         if T is not None:
-            conserve_heat(cloud, run_ctx["cells"], result)
+            conserve_heat(cloud, run_ctx["cells"], result, T0)
         run_ctx["cloud"], run_ctx["cells"], parent = result.cloud, result.cells, result.parent
         run_ctx["area_change"] += result.stats.area_change_rel
         stats = result.stats

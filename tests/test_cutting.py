@@ -11,7 +11,8 @@ A short, coarse cut of test 2 (f = 0.15 mm, v_c = 180 m/min, heat and tool condu
 - penetration stays within the bound: ≤ 1 % of the tool-tip spacing (the penalty
   100 E / h_tip gives ≈ 1e-4 at GPa contact pressures);
 - the energy ledger closes: heat generated (0.9 W_p + W_f) = heat stored in workpiece and
-  tool within 2 %; and mechanically, the tool's work ≥ the dissipation (plastic + friction),
+  tool within 0.5 %, the remeshes conserving the stored heat to roundoff; and mechanically,
+  the tool's work ≥ the dissipation (plastic + friction),
   the difference being the elastic energy stored, below 20 % of it at this early stage;
 - no inverted element, area change of the remeshes ≤ 1 %.
 
@@ -112,7 +113,11 @@ def test_penetration_and_mesh_quality(short_cut):
 def test_energy_ledger_closes(short_cut):
     _, _, _, summary = short_cut
     assert summary["heat_generated_J"] > 0.0
-    assert abs(summary["energy_residual_rel"]) < 0.02
+    # the remesh transfer conserves ∫ ρc (T − T₀) dA to roundoff; what is left is the heat of
+    # the elastic area change of the hot zone (ρc per current volume, |p|/κ ≲ 0.5 %) and the
+    # 1e-2 K tolerance of the tool exchange: measured 8e-4
+    assert abs(summary["remesh_heat_change_abs_J"]) <= 1e-9 * summary["heat_generated_J"]
+    assert abs(summary["energy_residual_rel"]) < 5e-3
     assert summary["heat_stored_tool_J"] > 0.0  # the conducting tool takes heat
     assert 0.0 <= summary["mechanical_residual_rel"] < 0.2
 

@@ -6,9 +6,10 @@ e_w / (e_w + e_platen) and the platens the rest (SPEC §6), so
     0.9 W_p + W_f = H_workpiece + (1 − share) W_f
 
 must hold up to the time discretization and the remeshing. The remesh transfer of T conserves
-∫ T dA by construction (a rescaling of the rise above the coldest value), so what remains is the
-stored heat of the elastic area change and the staggered coupling, measured at 1–1.5 %: the
-bound is the issue's 2 %. The lumped heat capacity keeps every temperature at or above T₀.
+∫ ρc (T − T₀) dA by construction (a rescaling of the rise above the coldest value), so what
+remains is the stored heat of the elastic area change and the staggered coupling, measured at
+1–1.5 %: the bound is the issue's 2 %. The lumped heat capacity keeps every temperature at or
+above T₀.
 """
 
 import json

@@ -239,3 +239,27 @@ def test_centroids_outside_the_old_mesh_take_the_nearest_cell():
     assert 0.0 < st.max_outside_distance < 0.05
     # dolfinx alone would leave 0 there; every cell must hold the constant
     assert np.all(f1.x.array == 3.5)
+
+
+@pytest.mark.serial
+def test_heat_transfer_conserves_the_heat_above_the_reference_temperature():
+    """A remesh that changes the area (boundary particles removed) keeps ∫ (T − T₀) dA, and a
+    body at T₀ stays exactly at T₀: conserving ∫ T dA instead turned ρc T₀ ΔA into heat."""
+    from pfem_dolfinx.pfem_core import _lumped_weights, conserve_heat
+
+    T0 = 293.15
+    ang = np.linspace(0.0, 2.0 * np.pi, 64, endpoint=False)
+    disc = np.column_stack([np.cos(ang), np.sin(ang)])
+    cloud, cells = mesh_polygon(disc, h=0.1, fields={"T": ()})
+    # a coarser target: boundary particles go, the chords cut the curved boundary
+    params = RemeshParameters(h0=0.3, boundary_collinear_tol=0.1, boundary_area_budget=1e-2)
+    for rise in (lambda x: 0.0 * x[:, 0], lambda x: 400.0 * np.exp(-10.0 * x[:, 0])):
+        cloud.fields["T"] = T0 + rise(cloud.x)
+        r = remesh(cloud, cells, params=params)
+        heat_before = _lumped_weights(cloud.x, cells) @ (cloud.fields["T"] - T0)
+        conserve_heat(cloud, cells, r, T0)
+        heat_after = _lumped_weights(r.cloud.x, r.cells) @ (r.cloud.fields["T"] - T0)
+        assert r.stats.area_change_rel != 0.0  # the case this test is about
+        assert abs(heat_after - heat_before) <= 1e-12 * max(heat_before, T0)
+        if heat_before == 0.0:  # (smoothed particles interpolate: T₀ to roundoff)
+            np.testing.assert_allclose(r.cloud.fields["T"], T0, rtol=0.0, atol=1e-12)
