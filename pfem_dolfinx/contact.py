@@ -51,18 +51,26 @@ class ContactParameters:
             ε_N s²/(2δ) for a penetration s ≤ δ and ε_N (s − δ/2) beyond, so that the force and
             its derivative are continuous where a node touches (no kink for Newton); 0: the
             plain penalty ε_N s.
+        slip_length_m: Smallest slip increment δ_T over which the Coulomb law is regularized:
+            the regularization velocity of a step is max(v_reg, δ_T/Δt). With v_reg alone the
+            sticking layer is v_reg Δt wide in Δu, so every cut-back of Δt makes the friction
+            law sharper (its tangent ∝ 1/Δt) and Newton harder; the floor keeps it at least
+            δ_T wide. 0: no floor.
     """
 
     penalty_Pa_per_m: float
     friction: float = 0.0
     slip_regularization_m_per_s: float = 1e-3
     smoothing_m: float = 0.0
+    slip_length_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.penalty_Pa_per_m > 0.0:
             raise ValueError("penalty must be > 0")
         if self.friction < 0.0 or self.slip_regularization_m_per_s <= 0.0:
             raise ValueError("need friction >= 0 and slip regularization > 0")
+        if self.slip_length_m < 0.0:
+            raise ValueError("need slip_length_m >= 0")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -132,7 +140,8 @@ class NodalContact:
             v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
             P = np.eye(2)[None] - np.einsum("ni,nj->nij", nrm, nrm)
             v_t = np.einsum("nij,nj->ni", P, v_rel)
-            s = np.sqrt(np.einsum("ni,ni->n", v_t, v_t) + p.slip_regularization_m_per_s**2)
+            v_reg = max(p.slip_regularization_m_per_s, p.slip_length_m / dt)
+            s = np.sqrt(np.einsum("ni,ni->n", v_t, v_t) + v_reg**2)
             e_t = v_t / s[:, None]
             force += -p.friction * f_n[:, None] * e_t
             power = p.friction * f_n * np.einsum("ni,ni->n", v_t, v_t) / s

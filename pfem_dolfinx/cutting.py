@@ -77,6 +77,7 @@ from pfem_dolfinx.pfem_core import (
     energy_ledger,
     gather_cells,
     material_for,
+    release,
     remesh_workpiece,
     solve_contact,
     solve_heat_with_bodies,
@@ -403,6 +404,7 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             friction=scene.contact.friction,
             slip_regularization_m_per_s=scene.contact.slip_velocity_m_per_s,
             smoothing_m=scene.contact.smoothing * tip,
+            slip_length_m=scene.contact.slip_length * tip,
         ),
     )
     tool_heat: dict[str, ConductingBody] = {}
@@ -649,8 +651,11 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
                 )
             except Exception as err:  # noqa: BLE001  (never mask the failure being reported)
                 log.warning("no partial summary: %s", err)
+        release(run_ctx, tool_heat.values())
         raise status
-    return _summary(run_ctx, setup, scene, history, stats.cutbacks, T0, to_workpiece, tool_heat)
+    summary = _summary(run_ctx, setup, scene, history, stats.cutbacks, T0, to_workpiece, tool_heat)
+    release(run_ctx, tool_heat.values())
+    return summary
 
 
 def _summary(

@@ -492,6 +492,12 @@ class MechanicsStep:
         self.e_k.x.array.reshape(-1, 4)[self._dg_dofs] = almansi_voigt(f)
         self.D_k.x.array.reshape(-1, 16)[self._dg_dofs] = D.reshape(self.n_cells, 16)
 
+    def destroy(self) -> None:
+        """Destroy the PETSc solver of this mesh (collectively; see :meth:`SnesSolver.destroy`)."""
+        if self.solver is not None:
+            self.solver.destroy()
+            self.solver = None
+
     def solve(self, dt: float) -> SolveInfo:
         """One step of length dt from the converged state (raises ConvergenceError on failure)."""
         if self.solver is None:

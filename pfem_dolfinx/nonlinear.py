@@ -198,6 +198,21 @@ class SnesSolver:
         """The PETSc SNES (e.g. to install a custom convergence test)."""
         return self._problem.solver
 
+    def destroy(self) -> None:
+        """Destroy the PETSc objects (SNES, matrices, vectors) now, on every rank at once.
+
+        Call it on all ranks at the same point of the program. Destroying a direct solver is
+        collective (MUMPS frees its instance with MPI calls), so leaving it to the garbage
+        collector, whose timing differs between ranks, can deadlock a parallel run: one rank
+        in the destructor, the other already in PETSc's finalization (observed at the end of a
+        2-rank cut). A destroyed object's later ``destroy()`` (the problem's ``__del__``) is a
+        no-op.
+        """
+        problem = self._problem
+        for obj in (problem.solver, problem.A, problem.P_mat, problem.b, problem.x):
+            if obj is not None:
+                obj.destroy()
+
     def solve(self) -> SolveInfo:
         """Solve ``F(u) = 0`` starting from the current values of ``u``.
 

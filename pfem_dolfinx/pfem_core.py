@@ -21,7 +21,7 @@ import dataclasses
 import gc
 import logging
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
@@ -59,6 +59,7 @@ __all__ = [
     "initial_cloud",
     "material_for",
     "pack_state",
+    "release",
     "remesh_workpiece",
     "solve_contact",
     "solve_heat_with_bodies",
@@ -312,6 +313,12 @@ class MeshContext:
         out = [self.step.p_n] + ([self.heat.T_n] if self.heat is not None else [])
         return out + self.cells_out
 
+    def destroy(self) -> None:
+        """Destroy this mesh's PETSc solvers on every rank at once (before dropping it)."""
+        self.step.destroy()
+        if self.heat is not None:
+            self.heat.destroy()
+
     def fill_cell_data(self) -> fem.Function:
         """The converged cell variables in the DG0 block function (for transfer and output)."""
         dofs = self.cell_data.function_space.dofmap.list[: self.step.n_cells, 0]
@@ -381,6 +388,16 @@ def conserve_heat(
         T[:] = t_ref + (T - t_ref) * (target / rise)
     else:
         T += (target - rise) / float(w.sum())
+
+
+def release(run_ctx: dict[str, Any], bodies: Iterable[ConductingBody] = ()) -> None:
+    """End of a run: destroy the last mesh's and the conducting bodies' PETSc solvers, on
+    every rank at the same point (see :meth:`MeshContext.destroy`)."""
+    mesh = run_ctx.get("mesh")
+    if mesh is not None:
+        mesh.destroy()
+    for body in bodies:
+        body.heat.destroy()
 
 
 def boundary_folds(run_ctx: dict[str, Any], mesh: MeshContext) -> bool:
@@ -515,6 +532,7 @@ def remesh_workpiece(
     new_cloud = run_ctx["cloud"] if root else None
     old_heat = old.heat is not None
     run_ctx["mesh"] = None
+    old.destroy()  # collectively, here: not whenever each rank's garbage collector gets to it
     del old, cell_data
     if run_ctx["remeshes"] % _GC_EVERY == 0:
         gc.collect()  # frees cycles holding old meshes' communicators; a full pass costs ~0.1 s

@@ -463,6 +463,16 @@ class ContactSection:
         source="docs/validation.md",
         gt=0.0,
     )
+    slip_length: float = _f(
+        0.005,
+        "Smallest slip increment over which the Coulomb law is regularized, as a fraction of "
+        "mesh.tip_size_m: v_reg of a step is max(slip_velocity_m_per_s, slip_length · "
+        "tip_size_m / Δt). Inactive at the full Δt of the shipped cuts (v_reg Δt ≈ 0.8 % of the "
+        "tip spacing); it keeps cut-back steps from sharpening the friction law.",
+        source="docs/contact.md",
+        ge=0.0,
+        le=0.1,
+    )
 
 
 @dataclass(frozen=True)

@@ -262,6 +262,10 @@ class HeatStep:
         self.node_to_dof = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
         self.node_to_dof[nodes.ravel()] = self._cell_dofs.ravel()
 
+    def destroy(self) -> None:
+        """Destroy the PETSc solver (collectively; see :meth:`SnesSolver.destroy`)."""
+        self.solver.destroy()
+
     def solve(self, dt: float) -> int:
         """Advance T by dt from T_n; returns the SNES iterations (raises on failure)."""
         self.constants["dt"].value = dt

@@ -65,6 +65,7 @@ from pfem_dolfinx import materials, post
 from pfem_dolfinx import remesh as rm
 from pfem_dolfinx import transfer as tr
 from pfem_dolfinx.contact import ContactParameters, NodalContact
+from pfem_dolfinx.errors import RunFailed
 from pfem_dolfinx.mechanics import MechanicsForms
 from pfem_dolfinx.output import RunOutput
 from pfem_dolfinx.pfem_core import (
@@ -78,6 +79,7 @@ from pfem_dolfinx.pfem_core import (
     gather_cells,
     initial_cloud,
     material_for,
+    release,
     remesh_workpiece,
     solve_contact,
     solve_heat_with_bodies,
@@ -393,6 +395,9 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             easy_iterations=_EASY_ITERATIONS,
             progress=bar.update,
         )
+    except RunFailed:
+        release(run_ctx, platens_heat.values())
+        raise
     finally:
         bar.close()
         if writer is not None:
@@ -435,6 +440,7 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         summary["mean_temperature_C"] = (
             comm.allreduce(float(T_owned.sum()), op=MPI.SUM) / n_nodes - ZERO_C_IN_K
         )
+    release(run_ctx, platens_heat.values())
     return summary
 
 

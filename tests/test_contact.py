@@ -27,15 +27,20 @@ from pfem_dolfinx.tool import Platen
 RNG = np.random.default_rng(3)
 
 
-@pytest.mark.parametrize("smoothing", [0.0, 5e-7])
-def test_tangent_matches_central_differences(smoothing):
+@pytest.mark.parametrize("smoothing, slip_length", [(0.0, 0.0), (5e-7, 0.0), (0.0, 2e-6)])
+def test_tangent_matches_central_differences(smoothing, slip_length):
     """Also with the quadratic onset of the pressure (δ = 5e-7 m: a quarter of the nodes lie
-    in the smoothed band of penetrations |g| ≤ δ)."""
+    in the smoothed band of penetrations |g| ≤ δ), and with the slip-length floor active
+    (2e-6 m / Δt = 0.2 m/s > v_reg = 0.05 m/s)."""
     platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.3, 0.0))
     contact = NodalContact(
         platen,
         ContactParameters(
-            1e15, friction=0.5, slip_regularization_m_per_s=0.05, smoothing_m=smoothing
+            1e15,
+            friction=0.5,
+            slip_regularization_m_per_s=0.05,
+            smoothing_m=smoothing,
+            slip_length_m=slip_length,
         ),
     )
     n = 40
@@ -74,6 +79,26 @@ def test_smoothed_onset_is_continuous_and_shifts_the_law():
     assert f[2] == pytest.approx(f[3], rel=1e-6)  # continuous at s = δ
     f_plain = plain.evaluate(x, zero, np.full(s.size, A), t_next=1.0, dt=1.0).normal_force
     assert f[4] == pytest.approx(f_plain[4] - eps * A * delta / 2, rel=1e-12)
+
+
+def test_slip_length_floor_keeps_the_sticking_layer_wide_at_small_steps():
+    """With v_reg alone the sticking stiffness μ|f_N|/(v_reg Δt) grows as Δt is cut back; with
+    the floor δ_T it stays at μ|f_N|/δ_T below Δt = δ_T / v_reg, and above that it is v_reg's."""
+    platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0))
+    x_n = np.array([[0.0, -1e-7]])
+    zero = np.zeros((1, 2))
+    v_reg, delta, mu, eps = 0.1, 1e-7, 0.5, 1e15
+
+    def stiffness(dt, floor):
+        c = NodalContact(platen, ContactParameters(eps, mu, v_reg, slip_length_m=floor))
+        res = c.evaluate(x_n, zero, np.ones(1), t_next=dt, dt=dt)
+        return -res.tangent[0, 0, 0], res.normal_force[0]
+
+    for dt in (1e-5, 1e-7, 1e-9):
+        k_floor, f_n = stiffness(dt, delta)
+        k_plain, _ = stiffness(dt, 0.0)
+        assert k_plain == pytest.approx(mu * f_n / (v_reg * dt), rel=1e-12)
+        assert k_floor == pytest.approx(mu * f_n / max(v_reg * dt, delta), rel=1e-12)
 
 
 def test_friction_law():
