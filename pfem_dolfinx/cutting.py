@@ -71,7 +71,6 @@ from pfem_dolfinx.pfem_core import (
     ZERO_C_IN_K,
     ContactSolve,
     MeshContext,
-    boundary_folds,
     build_mesh,
     cell_areas,
     energy_ledger,
@@ -85,7 +84,7 @@ from pfem_dolfinx.pfem_core import (
 )
 from pfem_dolfinx.progress import Progress
 from pfem_dolfinx.scene import Scene
-from pfem_dolfinx.stepping import StepFailed, StepResult, march
+from pfem_dolfinx.stepping import StepResult, march
 from pfem_dolfinx.thermal import HeatForms
 from pfem_dolfinx.thermal_contact import ConductingBody, polyline_coordinate
 from pfem_dolfinx.timing import Timers
@@ -480,12 +479,7 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
 
     def attempt(t: float, dt: float) -> StepResult:
         mesh: MeshContext = run_ctx["mesh"]
-        step = mesh.step
-        if mesh.heat is not None:
-            step.T_K = step.T_n_K = mesh.heat.cell_temperature(new=False)
-        else:
-            step.T_K = step.T_n_K = T0
-        step.timers = timers
+        mesh.begin_attempt(T0, timers)
         mesh.predict(dt)
         with timers("mechanics"):
             found = solve_contact(
@@ -493,11 +487,7 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             )
         run_ctx["contact"] = found
         its = found.iterations
-        with timers("fold_check"):
-            if boundary_folds(run_ctx, mesh):
-                raise StepFailed("the free boundary folds onto itself")
-        if not np.all(np.isfinite(step.state.tau_dev)):
-            raise StepFailed("non-finite stress")
+        mesh.check_attempt(run_ctx, timers)
         if mesh.heat is not None:
 
             def heat() -> int:
@@ -550,19 +540,12 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
         found: ContactSolve = run_ctx["contact"]
         F = found.force["tool"]  # on the workpiece
         Fc, Ff = -F[0] * w, -F[1] * w
-        T_new = None
-        if mesh.heat is not None:
-            T_new = mesh.heat.cell_temperature(new=True)
-            mesh.heat.accept()
-            run_ctx["max_T"] = max(run_ctx["max_T"], mesh.heat.max_temperature())
-        for body in tool_heat.values():
-            body.heat.accept()
         measure_motion(mesh, dt)
         mesh.keep_velocity(dt)
-        step.accept(structure_T_K=T_new)
-        n_owned = mesh.domain.topology.index_map(mesh.domain.topology.dim).size_local
-        work = float(np.dot(step.state_n.plastic_power[:n_owned], cell_areas(mesh)[:n_owned]))
-        run_ctx["plastic_work"] += w * dt * comm.allreduce(work, op=MPI.SUM)
+        mesh.commit(tool_heat.values())
+        if mesh.heat is not None:
+            run_ctx["max_T"] = max(run_ctx["max_T"], mesh.heat.max_temperature())
+        run_ctx["plastic_work"] += w * dt * mesh.plastic_power()
         run_ctx["friction_work"] += w * dt * found.friction_power
         run_ctx["tool_work"] += Fc * v * dt
         run_ctx["penetration"] = max(run_ctx["penetration"], found.penetration)

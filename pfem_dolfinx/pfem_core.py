@@ -235,6 +235,46 @@ class MeshContext:
         tr.scatter_nodal(v_nodal, self.du, self.node_map_v)
         self.velocity = self.du.x.array.reshape(-1, 2).copy()
 
+    def begin_attempt(self, T0_K: float, timers: Any) -> None:
+        """Temperatures of the attempt's return map (the converged T_n per cell, or T₀ without
+        heat) and the timers of the constitutive update."""
+        step = self.step
+        T = self.heat.cell_temperature(new=False) if self.heat is not None else T0_K
+        step.T_K = step.T_n_K = T
+        step.timers = timers
+
+    def check_attempt(self, run_ctx: dict[str, Any], timers: Any, *, folds: bool = True) -> None:
+        """Reject a converged mechanical iterate whose free boundary crosses itself (``folds``)
+        or whose stress is not finite.
+
+        Raises:
+            StepFailed: Then the step is retried with a smaller Δt.
+        """
+        with timers("fold_check"):
+            folded = folds and boundary_folds(run_ctx, self)
+        if folded:
+            raise StepFailed("the free boundary folds onto itself")
+        if not np.all(np.isfinite(self.step.state.tau_dev)):
+            raise StepFailed("non-finite stress")
+
+    def commit(self, bodies: Any = ()) -> None:
+        """Accept the converged step: the heat of this mesh and of the conducting ``bodies``, then
+        the mechanics (structure update with the new cell temperatures, p_n, mesh moved by Δu)."""
+        T_new = None
+        if self.heat is not None:
+            T_new = self.heat.cell_temperature(new=True)
+            self.heat.accept()
+        for body in bodies:
+            body.heat.accept()
+        self.step.accept(structure_T_K=T_new)
+
+    def plastic_power(self) -> float:
+        """∫ dev τ : d_p dA of the converged step over the mesh (W per m depth), all ranks; the
+        cell areas at the current geometry, owned cells only."""
+        n_owned = self.domain.topology.index_map(self.domain.topology.dim).size_local
+        local = float(np.dot(self.step.state_n.plastic_power[:n_owned], cell_areas(self)[:n_owned]))
+        return self.domain.comm.allreduce(local, op=MPI.SUM)
+
     def predict(self, dt: float) -> None:
         """First Newton iterate Δu = v dt (the last step's velocity), p = p_n."""
         self.step.reject()

@@ -88,11 +88,7 @@ def plot_fields(
         ax.set_aspect("equal")
         ax.set_title(label)
         fig.colorbar(art, ax=ax, shrink=0.8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, suptitle=title)
 
 
 def plot_cut(
@@ -151,11 +147,7 @@ def plot_cut(
         ax.set_ylabel("y (mm)")
         ax.set_title(("log10 " if log_scale else "") + label)
         fig.colorbar(art, ax=ax, shrink=0.8)
-    if title:
-        fig.suptitle(title)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
+    _save(fig, path, suptitle=title)
 
 
 def plot_forces(
@@ -191,6 +183,15 @@ def plot_forces(
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
+    _save(fig, path)
+
+
+def _save(fig, path: str | Path, *, suptitle: str = "") -> None:
+    """Title, lay out, write the PNG (120 dpi) and free the figure."""
+    import matplotlib.pyplot as plt
+
+    if suptitle:
+        fig.suptitle(suptitle)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

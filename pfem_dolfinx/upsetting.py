@@ -72,9 +72,7 @@ from pfem_dolfinx.pfem_core import (
     ZERO_C_IN_K,
     ContactSolve,
     MeshContext,
-    boundary_folds,
     build_mesh,
-    cell_areas,
     energy_ledger,
     gather_cells,
     initial_cloud,
@@ -294,20 +292,10 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
 
     def attempt(t: float, dt: float) -> StepResult:
         mesh: MeshContext = run_ctx["mesh"]
-        step = mesh.step
-        if mesh.heat is not None:
-            step.T_K = step.T_n_K = mesh.heat.cell_temperature(new=False)
-        else:
-            step.T_K = step.T_n_K = T0
-        step.timers = timers
+        mesh.begin_attempt(T0, timers)
         with timers("mechanics"):
             its = (solve_penalty if contact_mode else solve_with_contact)(mesh, t, dt)
-        with timers("fold_check"):
-            folds = scene.physics.remeshing and boundary_folds(run_ctx, mesh)
-        if folds:
-            raise StepFailed("the free boundary folds onto itself")
-        if not np.all(np.isfinite(step.state.tau_dev)):
-            raise StepFailed("non-finite stress")
+        mesh.check_attempt(run_ctx, timers, folds=scene.physics.remeshing)
         if mesh.heat is not None:
 
             def heat() -> int:
@@ -329,20 +317,12 @@ def run(scene: Scene, output: RunOutput) -> dict[str, Any]:
             R = list(run_ctx["top_force"])
         else:  # the discrete reaction at the top-platen nodes (virtual work)
             R = [comm.allreduce(fem.assemble_scalar(f), op=MPI.SUM) for f in mesh.probe_forms]
-        T_new = None
-        if mesh.heat is not None:
-            T_new = mesh.heat.cell_temperature(new=True)
-            mesh.heat.accept()
-        for platen in platens_heat.values():
-            platen.heat.accept()
+        mesh.commit(platens_heat.values())
         if "top" in platens_heat:
             platens_heat["top"].translate(0.0, -v * dt)
-        step.accept(structure_T_K=T_new)
         run_ctx["t"] = t
         # plastic work of the step on the converged configuration (owned cells only)
-        n_owned = mesh.domain.topology.index_map(mesh.domain.topology.dim).size_local
-        work = float(np.dot(step.state_n.plastic_power[:n_owned], cell_areas(mesh)[:n_owned]))
-        run_ctx["plastic_work"] += 2.0 * depth * dt * comm.allreduce(work, op=MPI.SUM)
+        run_ctx["plastic_work"] += 2.0 * depth * dt * mesh.plastic_power()
         run_ctx["friction_work"] += 2.0 * depth * dt * run_ctx.get("friction_power", 0.0)
         n_local = step.n_cells
         eps_sum = comm.allreduce(float(np.sum(step.state_n.eps_p[:n_local])), op=MPI.SUM)
