@@ -148,7 +148,7 @@ class MechanicsForms:
         # The momentum integrand (∇w f⁻¹):(s + p 1) det f and its derivative are of degree 1 on
         # P1 (f, s and D are constant per cell, p is linear): the centroid rule is exact. UFL's
         # estimate (2, from the mass terms) would evaluate the inverse, the determinant and the
-        # tangent contraction at three points: the Jacobian assembly was 2x slower for nothing.
+        # tangent contraction at three points, for the same result.
         dx_momentum = ufl.Measure("dx", domain=domain, metadata={"quadrature_degree": 1})
         f = ufl.Identity(2) + ufl.grad(du)
 
@@ -220,11 +220,10 @@ class MechanicsStep:
         # absolute residual floor (N per m depth): roundoff of an unloaded body, far below any
         # load: 1e-12 μ times the body's extent
         gx = domain.geometry.x[:, :2]
-        extent = 0.0
-        for c in (0, 1):
-            lo = domain.comm.allreduce(float(gx[:, c].min(initial=np.inf)), op=MPI.MIN)
-            hi = domain.comm.allreduce(float(gx[:, c].max(initial=-np.inf)), op=MPI.MAX)
-            extent = max(extent, hi - lo)
+        local = np.concatenate([gx.min(axis=0, initial=np.inf), -gx.max(axis=0, initial=-np.inf)])
+        bounds = np.empty_like(local)
+        domain.comm.Allreduce(local, bounds, op=MPI.MIN)  # (min x, min y, −max x, −max y)
+        extent = float(np.max(-bounds[2:] - bounds[:2]))
         self._f_abs = 1e-12 * float(model.mu) * extent
         forms = MechanicsForms(domain.comm, stabilization=stabilization) if forms is None else forms
         tdim = domain.topology.dim
