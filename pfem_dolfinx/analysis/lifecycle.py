@@ -67,6 +67,7 @@ from pfem_dolfinx.physics.mechanics import MechanicsForms
 from pfem_dolfinx.units import ZERO_C_IN_K, kelvin
 
 __all__ = [
+    "DT_MIN_FRACTION",
     "EASY_ITERATIONS",
     "MIN_AREA_RATIO",
     "PfemAnalysis",
@@ -86,6 +87,10 @@ EASY_ITERATIONS = 6
 #: always passes the check (the ratio tends to 1 with Δt), unlike a bound on the strain increment,
 #: which a freshly transferred cell can exceed at any Δt.
 MIN_AREA_RATIO = 0.5
+#: The smallest Δt a cut-back may try, as a fraction of Δt_max: below the self-contact floor of
+#: 1 % of Δt_max halved the default six times (1.6e-4), so that no converging run is stopped by
+#: it; a run that needs less has lost a physical time scale and stops with its reason.
+DT_MIN_FRACTION = 1e-5
 
 
 @dataclasses.dataclass
@@ -345,6 +350,7 @@ class PfemAnalysis:
                 dt_limit=lambda: min(dt_max, run.dt_limit) if problem.limit_motion else dt_max,
                 after_step=self._after_step,
                 stop=lambda: run.stop,
+                dt_min=DT_MIN_FRACTION * dt_max,
             )
         except RunFailed as err:
             failure = err

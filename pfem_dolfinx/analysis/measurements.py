@@ -37,6 +37,7 @@ from pfem_dolfinx.contact.bodies import SURFACE_PARTS, polyline_coordinate
 if TYPE_CHECKING:
     from pfem_dolfinx.contact.bodies import CuttingTool
     from pfem_dolfinx.contact.solve import ContactSolve
+    from pfem_dolfinx.contact.wear import UsuiWear
 
 __all__ = [
     "SteadyStatistics",
@@ -427,6 +428,8 @@ class ToolSurface:
         )
         #: Recorded (travel, (σ_n, τ) on :attr:`grid`) of the converged steps, on rank 0.
         self.profiles: list[tuple[float, np.ndarray]] = []
+        #: Recorded (travel, (σ_n, v_s, T, dw/dt) on :attr:`grid`), with a wear law (rank 0).
+        self.wear_profiles: list[tuple[float, np.ndarray]] = []
 
     def contact_length(self, found: ContactSolve, t: float) -> float:
         """Tool–chip contact length (m): along the rake direction from the tool's lowest point
@@ -448,29 +451,29 @@ class ToolSurface:
     def mean_profile(self, window: tuple[float, float]) -> np.ndarray | None:
         """The mean over travel of the (σ_n, τ) profiles of the steps with travel in
         ``window`` (rank 0)."""
-        if not self.profiles:
-            return None
-        travel = np.array([s for s, _ in self.profiles])
-        w = travel_weights(travel)
-        sel = (travel >= window[0]) & (travel <= window[1])
-        if not np.any(sel):
-            return None
-        rows = np.array([p for p, k in zip((p for _, p in self.profiles), sel, strict=True) if k])
-        w = w[sel] if np.sum(w[sel]) > 0.0 else np.ones(int(sel.sum()))
-        return np.tensordot(w, rows, axes=(0, 0)) / np.sum(w)
+        return _window_mean(self.profiles, window)
 
     def profile_arrays(self) -> dict[str, np.ndarray]:
         """The recorded profiles as arrays (checkpoints; empty off rank 0)."""
-        profiles = np.zeros((len(self.profiles), 2, self.grid.size))
-        for k, (_, p) in enumerate(self.profiles):
-            profiles[k] = p
-        return {"contact_travel": np.array([p[0] for p in self.profiles]),
-                "contact_profiles": profiles}  # fmt: skip
+        out = {}
+        for name, recorded, rows in (("contact", self.profiles, 2),
+                                     ("wear", self.wear_profiles, 4)):  # fmt: skip
+            if name == "wear" and not recorded:
+                continue
+            profiles = np.zeros((len(recorded), rows, self.grid.size))
+            for k, (_, p) in enumerate(recorded):
+                profiles[k] = p
+            out[f"{name}_travel"] = np.array([p[0] for p in recorded])
+            out[f"{name}_profiles"] = profiles
+        return out
 
     def restore_profiles(self, arrays: dict[str, np.ndarray]) -> None:
         """Inverse of :meth:`profile_arrays`."""
         self.profiles = list(zip(arrays["contact_travel"], arrays["contact_profiles"],
                                  strict=True))  # fmt: skip
+        if "wear_travel" in arrays:
+            self.wear_profiles = list(zip(arrays["wear_travel"], arrays["wear_profiles"],
+                                          strict=True))  # fmt: skip
 
     def xi(self, x: np.ndarray, t: float) -> np.ndarray:
         """Surface coordinate ξ (m) of the nearest tool surface point of each point x at t."""
@@ -496,20 +499,74 @@ class ToolSurface:
         """Normal and shear contact stress (Pa) along :attr:`grid` on rank 0 (2, n), None
         elsewhere: the nodal stresses |f_N|/ℓ and |f_T|/ℓ (ℓ the tributary length) of the nodes
         within a tip spacing of the tool, linear between them along ξ, zero beyond them."""
+        near, sigma_n, tau = self._nodal_stresses(found)
+        return self._profile(found, t, near, [sigma_n, tau], fill=[0.0, 0.0])
+
+    def record_wear(self, found: ContactSolve, t: float, travel: float, T_K: np.ndarray,
+                    law: UsuiWear) -> None:  # fmt: skip
+        """Keep the wear profile of a converged step (rank 0): σ_n (Pa), the slip speed v_s
+        (m/s), the tool surface temperature T (K) and Usui's rate dw/dt (m/s) along
+        :attr:`grid`. ``T_K`` is the tool surface temperature at each contact block (all
+        blocks of ``found``). Beyond the nodes near the tool: σ_n = v_s = dw/dt = 0, T = NaN."""
+        near, sigma_n, _ = self._nodal_stresses(found)
+        v_s = found.results["tool"].slip_speed[near]
+        T = np.asarray(T_K, dtype=np.float64)[near]
+        rate = law.rate(sigma_n, v_s, T)
+        profile = self._profile(found, t, near, [sigma_n, v_s, T, rate],
+                                fill=[0.0, 0.0, math.nan, 0.0])  # fmt: skip
+        if profile is not None:
+            self.wear_profiles.append((travel, profile))
+
+    def mean_wear_profile(self, window: tuple[float, float]) -> np.ndarray | None:
+        """The travel mean over ``window`` of the recorded wear profiles (rank 0), rows σ_n,
+        v_s, T, dw/dt; T is averaged over the steps in which a node was near the tool there
+        (NaN where none was)."""
+        return _window_mean(self.wear_profiles, window)
+
+    def _nodal_stresses(self, found: ContactSolve):
         res = found.results["tool"]
         near = found.owned & (res.gap < self.tip)
         length = np.maximum(found.length[near], 1e-300)
         f_n = res.normal_force[near]
         f_t = np.sqrt(np.maximum(np.einsum("ni,ni->n", res.force[near], res.force[near])
                                  - f_n * f_n, 0.0))  # fmt: skip
-        local = np.column_stack([self.xi(found.x_end[near], t), f_n / length, f_t / length])
+        return near, f_n / length, f_t / length
+
+    def _profile(self, found: ContactSolve, t: float, near: np.ndarray,
+                 columns: list[np.ndarray], fill: list[float]) -> np.ndarray | None:  # fmt: skip
+        """Nodal ``columns`` of the ``near`` nodes, gathered to rank 0 and interpolated
+        linearly along ξ onto :attr:`grid` (``fill`` beyond the outermost nodes); None off
+        rank 0."""
+        local = np.column_stack([self.xi(found.x_end[near], t), *columns])
         parts = self.comm.gather(local, root=0)
         if parts is None:
             return None
         rows = np.concatenate(parts)
         if rows.shape[0] == 0:
-            return np.zeros((2, self.grid.size))
+            return np.array([np.full(self.grid.size, v) for v in fill])
         rows = rows[np.argsort(rows[:, 0])]
         return np.array(
-            [np.interp(self.grid, rows[:, 0], rows[:, k], left=0.0, right=0.0) for k in (1, 2)]
-        )
+            [np.interp(self.grid, rows[:, 0], rows[:, k + 1], left=v, right=v)
+             for k, v in enumerate(fill)]
+        )  # fmt: skip
+
+
+def _window_mean(recorded: list[tuple[float, np.ndarray]],
+                 window: tuple[float, float]) -> np.ndarray | None:  # fmt: skip
+    """The travel-weighted mean of recorded (travel, profile) pairs with travel in ``window``;
+    NaN entries are left out of their point's mean (NaN where every step has one); None when
+    nothing was recorded in the window."""
+    if not recorded:
+        return None
+    travel = np.array([s for s, _ in recorded])
+    w = travel_weights(travel)
+    sel = (travel >= window[0]) & (travel <= window[1])
+    if not np.any(sel):
+        return None
+    rows = np.array([p for (_, p), k in zip(recorded, sel, strict=True) if k])
+    w = w[sel] if np.sum(w[sel]) > 0.0 else np.ones(int(sel.sum()))
+    weights = np.where(np.isnan(rows), 0.0, w[:, None, None])
+    total = weights.sum(axis=0)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        mean = np.where(np.isnan(rows), 0.0, rows * weights).sum(axis=0) / total
+    return np.where(total > 0.0, mean, math.nan)

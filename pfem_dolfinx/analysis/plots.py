@@ -27,6 +27,7 @@ __all__ = [
     "plot_cut",
     "plot_fields",
     "plot_forces",
+    "plot_tool_wear",
 ]
 
 
@@ -277,6 +278,45 @@ def plot_contact_stress(
     ax.grid(alpha=0.3)
     if title:
         ax.set_title(title)
+    _save(fig, path)
+
+
+def plot_tool_wear(
+    path: str | Path,
+    xi: np.ndarray,
+    sigma_n: np.ndarray,
+    slip: np.ndarray,
+    T_K: np.ndarray,
+    rate: np.ndarray,
+    *,
+    arc_bounds: tuple[float, float],
+    title: str = "",
+) -> None:
+    """What Usui's law reads along the tool surface (σ_n, the slip speed v_s, the tool surface
+    temperature) and the wear rate it gives, against ξ (from the lowest point, up the rake face
+    > 0, along the flank < 0); the edge arc shaded."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(4, 1, figsize=(7.5, 8.0), sharex=True)
+    s = 1e3 * np.asarray(xi)
+    panels = (
+        ("σ_n (MPa)", 1e-6 * np.asarray(sigma_n)),
+        ("slip speed v_s (m/s)", np.asarray(slip)),
+        ("tool surface T (°C)", np.asarray(T_K) - ZERO_C_IN_K),
+        ("wear rate dw/dt (µm/min)", 6e7 * np.asarray(rate)),
+    )
+    for ax, (label, values) in zip(axes, panels, strict=True):
+        ax.axvspan(1e3 * arc_bounds[1], 1e3 * arc_bounds[0], color="0.9", zorder=0)
+        ax.plot(s, values, lw=1.4)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("distance along the tool surface from its lowest point "
+                        "(mm; rake face > 0, edge arc shaded)")  # fmt: skip
+    if title:
+        axes[0].set_title(title)
     _save(fig, path)
 
 

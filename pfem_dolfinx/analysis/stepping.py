@@ -9,7 +9,9 @@ The driver of a scene supplies three callables:
 - ``restore()``: put every field back to the last converged state;
 - ``accept(t_new, dt, result)``: commit the converged step (output rows, fields, history).
 
-The marcher owns the policy: at most ``max_cutbacks`` halvings in a row; Δt grows back by
+The marcher owns the policy: at most ``max_cutbacks`` halvings in a row, and never below
+``dt_min`` (a run whose steps converge only at ever smaller Δt — one success, one failure, a
+halving — would otherwise crawl on at 1e-17 s without ever stopping); Δt grows back by
 ``growth`` (capped at ``dt_max``) after a step that took at most ``easy_iterations`` Newton
 iterations; the last step is shortened to land on ``end_time`` exactly. When the halvings are
 exhausted it raises :class:`~pfem_dolfinx.errors.RunFailed` with the time, Δt and the reason, and
@@ -63,6 +65,7 @@ def march(
     dt_limit: Callable[[], float] | None = None,
     after_step: Callable[[int, float, float], None] | None = None,
     stop: Callable[[], bool] | None = None,
+    dt_min: float = 0.0,
 ) -> MarchStats:
     """Advance from t = 0 to ``end_time``.
 
@@ -85,12 +88,15 @@ def march(
             Δt is decided (checkpoints: a restart from (t, Δt) continues the same history).
         stop: Called last after each converged step: True ends the march there, before
             ``end_time`` (a stopping rule of the driver).
+        dt_min: Smallest Δt to try: a failed step whose halved Δt would fall below it stops
+            the run (0: no floor).
 
     Returns:
         Counts of steps and cut-backs.
 
     Raises:
-        RunFailed: When a step fails after ``max_cutbacks`` halvings.
+        RunFailed: When a step fails after ``max_cutbacks`` halvings, or when its halved Δt
+            would fall below ``dt_min``.
     """
     dt_max = dt if dt_max is None else dt_max
     t, step, cutbacks, in_a_row = start_time, start_step, 0, 0
@@ -110,6 +116,11 @@ def march(
                     f"cut-backs (last dt = {h:.3g} s): {err}"
                 ) from err
             dt = h / 2
+            if dt < dt_min:
+                raise RunFailed(
+                    f"step {step + 1} at t = {t:.6g} s: the time step collapsed (a retry would "
+                    f"need dt = {dt:.3g} s < {dt_min:.3g} s, the floor): {err}"
+                ) from err
             log.warning("step at t = %.6g s failed (%s); retrying with dt = %.3g s", t, err, dt)
             continue
         t = end_time if end_time - (t + h) <= eps else t + h

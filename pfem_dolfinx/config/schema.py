@@ -29,6 +29,13 @@ def _f(default: Any, doc: str, *, unit: str = "-", source: str = "", **rules: An
     return field(default=default, metadata=meta)
 
 
+#: Where the default constants of Usui's wear law come from (docs/wear.md).
+USUI_SOURCE = (
+    "Usui, Shirakashi & Kitagawa, Wear 100 (1984), P20 carbide on carbon steel, as used by "
+    "Yen, Söhner, Lilly & Altan, J. Mater. Process. Technol. 146 (2004); docs/wear.md"
+)
+
+
 # --------------------------------------------------------------------------------------------
 # Sections
 # --------------------------------------------------------------------------------------------
@@ -538,6 +545,53 @@ class ContactSection:
 
 
 @dataclass(frozen=True)
+class WearSection:
+    """Tool wear rate along the tool surface: Usui's dw/dt = A σ_n v_s exp(−B/T) (docs/wear.md).
+
+    Post-processing of the steady window of a cut; costs nothing when ``model = "none"``."""
+
+    model: str = _f(
+        "none",
+        "Wear law: `usui` writes tool_wear.csv/png and the crater, edge and flank maxima to "
+        "summary.json; `none` computes nothing.",
+        choices=("none", "usui"),
+    )
+    temperature: str = _f(
+        "tool",
+        "Which temperature T the law reads: `tool`, the tool's surface temperature (with "
+        "physics.tool_conduction; the interface temperature otherwise); `chip`, the chip-side "
+        "temperature of the contact nodes, which the tool face approaches in a cut much longer "
+        "than the simulated one (an upper bound, docs/wear.md).",
+        choices=("tool", "chip"),
+    )
+    A_per_Pa: float = _f(
+        7.80e-15,
+        "Usui's A below wear.switch_K (dw/dt in m/s for σ_n in Pa, v_s in m/s).",
+        unit="1/Pa",
+        source=USUI_SOURCE,
+        gt=0.0,
+    )
+    B_K: float = _f(5.302e3, "Usui's B below wear.switch_K.", unit="K", source=USUI_SOURCE, ge=0.0)
+    A_hot_per_Pa: float = _f(
+        1.198e-8,
+        "Usui's A at and above wear.switch_K (the diffusion branch).",
+        unit="1/Pa",
+        source=USUI_SOURCE,
+        gt=0.0,
+    )
+    B_hot_K: float = _f(
+        2.195e4, "Usui's B at and above wear.switch_K.", unit="K", source=USUI_SOURCE, ge=0.0
+    )
+    switch_K: float = _f(
+        1150.0,
+        "Tool surface temperature at which the two branches of the law change.",
+        unit="K",
+        source=USUI_SOURCE,
+        gt=0.0,
+    )
+
+
+@dataclass(frozen=True)
 class RemeshSection:
     """PFEM remeshing (docs/model.md §7); used when physics.remeshing is on."""
 
@@ -583,13 +637,14 @@ class Scene:
     cut: CutSection = field(default_factory=CutSection)
     tool: ToolSection = field(default_factory=ToolSection)
     contact: ContactSection = field(default_factory=ContactSection)
+    wear: WearSection = field(default_factory=WearSection)
 
 
 COMMON_SECTIONS = ("case", "physics", "material", "mesh", "time", "solver", "output", "initial")
 KIND_SECTIONS: dict[str, tuple[str, ...]] = {
     "cook_membrane": (*COMMON_SECTIONS, "cook"),
     "upsetting": (*COMMON_SECTIONS, "workpiece", "loading", "remesh"),
-    "cutting": (*COMMON_SECTIONS, "workpiece", "cut", "tool", "contact", "remesh"),
+    "cutting": (*COMMON_SECTIONS, "workpiece", "cut", "tool", "contact", "remesh", "wear"),
 }
 # Physics switches each kind supports; a switch set to true for a kind that lacks it is an error.
 KIND_SWITCHES: dict[str, tuple[str, ...]] = {

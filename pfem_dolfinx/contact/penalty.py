@@ -56,6 +56,14 @@ class ContactParameters:
             sticking layer is v_reg Δt wide in Δu, so every cut-back of Δt makes the friction
             law sharper (its tangent ∝ 1/Δt) and Newton harder; the floor keeps it at least
             δ_T wide. 0: no floor.
+        overclosure_step_m: Gradual removal of an overclosure (m): a node that starts a step
+            deeper in the body than ``overclosure_tol_m`` — never a penalty equilibrium, only a
+            particle a remesh had to leave there — is pushed out by at most this much per step:
+            the penalty acts on the penetration beyond its starting depth less this step, instead
+            of on the whole depth at once (which crushes the node's cell in one step at any Δt).
+            0: off.
+        overclosure_tol_m: The depth (m) from which a node at the start of a step counts as
+            overclosed.
     """
 
     penalty_Pa_per_m: float
@@ -63,6 +71,8 @@ class ContactParameters:
     slip_regularization_m_per_s: float = 1e-3
     smoothing_m: float = 0.0
     slip_length_m: float = 0.0
+    overclosure_step_m: float = 0.0
+    overclosure_tol_m: float = 0.0
 
     def __post_init__(self) -> None:
         if not self.penalty_Pa_per_m > 0.0:
@@ -80,7 +90,9 @@ class ContactResult:
     Attributes:
         force: External force on each node (per unit depth, N/m), shape (n, 2).
         tangent: ∂force/∂Δu, shape (n, 2, 2).
-        gap: Signed distance of each node to the body at t_{n+1} (m).
+        gap: Signed distance of each node to the body at t_{n+1} (m); of a node overclosed at
+            the start of the step, measured from the depth it may keep
+            (:attr:`ContactParameters.overclosure_step_m`).
         active: Nodes in contact (g < 0).
         normal_force: |f_N| per node.
         friction_power: −f_T · v_T ≥ 0 per node (W per unit depth): the friction work rate,
@@ -88,6 +100,8 @@ class ContactResult:
         coupling: Derivatives between different nodes (deformable bodies, e.g. self-contact):
             ``(rows, cols, K)``, global W dofs (m, 2) and ∂force_row/∂Δu_col (m, 2, 2); None
             for a rigid body.
+        slip_speed: |v_T|, the speed at which each node slides over the body (m/s; the
+            tangential part of its velocity relative to the body); None where not computed.
     """
 
     force: Array
@@ -97,6 +111,7 @@ class ContactResult:
     normal_force: Array
     friction_power: Array
     coupling: tuple[Array, Array, Array] | None = None
+    slip_speed: Array | None = None
 
 
 class NodalContact:
@@ -126,6 +141,13 @@ class NodalContact:
         p = self.params
         x = x_n + du
         g, nrm = self.body.signed_distance(x, t_next)
+        if p.overclosure_step_m > 0.0:
+            # overclosed at the start of the step: measure the penetration from the depth the
+            # node may keep at its end (its starting depth less one removal step)
+            g_start, _ = self.body.signed_distance(x_n, t_next - dt)
+            keep = np.where(g_start < -p.overclosure_tol_m,
+                            np.minimum(g_start + p.overclosure_step_m, 0.0), 0.0)  # fmt: skip
+            g = g - keep
         active = g < 0.0
         eps_a = p.penalty_Pa_per_m * length * active  # ε_N A on active nodes, 0 elsewhere
         pen = np.maximum(-g, 0.0)
@@ -140,10 +162,11 @@ class NodalContact:
         # ∂(f_N n)/∂Δu = slope n ⊗ (−∇g) with ∇g = n  (curvature of n neglected)
         tangent = -slope[:, None, None] * np.einsum("ni,nj->nij", nrm, nrm)
         power = np.zeros_like(f_n)
+        v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
+        P = np.eye(2)[None] - np.einsum("ni,nj->nij", nrm, nrm)
+        v_t = np.einsum("nij,nj->ni", P, v_rel)
+        slip = np.sqrt(np.einsum("ni,ni->n", v_t, v_t))
         if p.friction > 0.0:
-            v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
-            P = np.eye(2)[None] - np.einsum("ni,nj->nij", nrm, nrm)
-            v_t = np.einsum("nij,nj->ni", P, v_rel)
             v_reg = max(p.slip_regularization_m_per_s, p.slip_length_m / dt)
             s = np.sqrt(np.einsum("ni,ni->n", v_t, v_t) + v_reg**2)
             e_t = v_t / s[:, None]
@@ -162,4 +185,4 @@ class NodalContact:
             tangent += -p.friction * (
                 np.einsum("ni,nj->nij", e_t, d_fn) + f_n[:, None, None] * d_et
             )
-        return ContactResult(force, tangent, g, active, f_n, power)
+        return ContactResult(force, tangent, g, active, f_n, power, slip_speed=slip)

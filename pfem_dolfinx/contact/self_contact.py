@@ -53,6 +53,7 @@ evaluates the contact of the whole boundary; each keeps the values of its own bo
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -91,6 +92,9 @@ class SelfContact:
             law with its own penalty).
         layer_m: Contact layer δ (m): facing surfaces repel from this far apart.
         hops: Segments within this many boundary steps of a node never face it.
+        obstacle: ``(points (n, 2), t) -> signed distance (n,)`` of a rigid body (the tool):
+            a pair whose line of action passes through it (its midpoint inside) does not
+            count; None: no body.
     """
 
     #: Pairs at least this many layers apart are watched: their closing speed limits Δt.
@@ -98,12 +102,23 @@ class SelfContact:
     #: Projection parameters within this much of a segment's ends still count (then clipped).
     XI_TOL = 0.05
 
-    def __init__(self, params: ContactParameters, *, layer_m: float, hops: int = 3) -> None:
+    def __init__(
+        self,
+        params: ContactParameters,
+        *,
+        layer_m: float,
+        hops: int = 3,
+        obstacle: Callable[[np.ndarray, float], np.ndarray] | None = None,
+    ) -> None:
         self.params = params
         self.layer = layer_m
         self.hops = hops
+        self.obstacle = obstacle
         self.state: SelfContactState | None = None
         self.dt_limit = np.inf  # largest next Δt from the watched pairs' approach (s)
+        #: Input indices of the nodes of the pairs closer than WATCH layers at the last
+        #: evaluation (node and segment ends): the remesh must not remove them (:meth:`held`).
+        self._close = np.zeros(0, dtype=np.int64)
 
     def bind(self, mesh: MeshContext, edges: np.ndarray | None) -> None:
         """The boundary of a new mesh: ``edges`` the cloud's CCW boundary segments as input
@@ -153,7 +168,7 @@ class SelfContact:
         ``mesh.boundary_blocks``) for the iterate Δu of a step of length dt."""
         X0, DU, A = self._gather(x_n, du, length)
         X = X0 + DU
-        force, tangent, power, gap, state = self._pairs(X, DU, A, dt)
+        force, tangent, power, gap, state = self._pairs(X, DU, A, dt, t_next)
         self.state = state
         idx = self.block_input
         normal = np.zeros(self._near.shape[0])
@@ -163,7 +178,7 @@ class SelfContact:
             normal_force=normal[idx], friction_power=power[idx], coupling=self._coupling,
         )  # fmt: skip
 
-    def _pairs(self, X: np.ndarray, DU: np.ndarray, A: np.ndarray, dt: float):
+    def _pairs(self, X: np.ndarray, DU: np.ndarray, A: np.ndarray, dt: float, t: float = 0.0):
         p, edges, n = self.params, self.edges, self._near.shape[0]
         force = np.zeros((n, 2))
         tangent = np.zeros((n, 2, 2))
@@ -175,6 +190,7 @@ class SelfContact:
         self._f_n = np.zeros(0)
         self._coupling = None
         self.dt_limit = np.inf
+        self._close = np.zeros(0, dtype=np.int64)
         if edges.shape[0] < 4:
             return force, tangent, power, gap, empty
         a, b = edges[:, 0], edges[:, 1]
@@ -212,6 +228,17 @@ class SelfContact:
         facing = (np.einsum("nk,nk->n", node_n[i], n_out[j]) < 0.0) & inside
         ok = facing & (g < watch) & (g > -delta)
         i, j, xi, g, delta = i[ok], j[ok], np.clip(xi[ok], 0.0, 1.0), g[ok], delta[ok]
+        if i.size and self.obstacle is not None:
+            # a node the rigid body holds (within a layer of it) is not pressed by another
+            # part of the workpiece as well: squeezed between the tool and a fold of the chip
+            # next to it, both penalties cannot be met at once (the 60 µm ladder level stopped
+            # so at 2.4 mm, its node 30 µm deep in the other's layer); and two surfaces with
+            # the body between them do not touch: the pair's line of action, from the node to
+            # its projection, must not pass through it (its midpoint tested)
+            proj = X[a[j]] + xi[:, None] * seg[j]
+            clear = (self.obstacle(X[i], t) >= delta) & (
+                self.obstacle(0.5 * (X[i] + proj), t) >= 0.0)  # fmt: skip
+            i, j, xi, g, delta = i[clear], j[clear], xi[clear], g[clear], delta[clear]
         if i.size == 0:
             return force, tangent, power, gap, empty
         # one segment per node: the nearest
@@ -221,6 +248,8 @@ class SelfContact:
         sel = order[first]
         i, j, xi, g, delta = i[sel], j[sel], xi[sel], g[sel], delta[sel]
         np.minimum.at(gap, i, g)
+        close = g < self.WATCH * delta
+        self._close = np.unique(np.concatenate([i[close], a[j][close], b[j][close]]))
         # the approach of the watched pairs: the next step may close at most half of the gap
         w = np.stack([1.0 - xi, xi], axis=1)
         closing = -np.einsum(
@@ -280,6 +309,15 @@ class SelfContact:
         )
         self._f_n = f_n
         return force, tangent, power, gap, SelfContactState(i, j, xi, A[i])
+
+    def held(self) -> np.ndarray:
+        """Input indices (the particle cloud's) of the boundary nodes that a remesh must keep:
+        the nodes of the facing pairs closer than ``WATCH`` layers at the last evaluation, and
+        the end nodes of their segments. Removing one replaces two segments of a closed or
+        closing contact by a chord, which moves that surface by the chord's sagitta — of the
+        order of the layer itself — and starts the next step far out of balance, at any Δt
+        (the long cut's livelock at 2.93 mm: docs/contact.md)."""
+        return self._close
 
     def _onset(self, delta: np.ndarray) -> np.ndarray:
         """Width of the smoothed onset of the repulsion: the tool's, at least 5 % of δ."""

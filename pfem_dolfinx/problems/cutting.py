@@ -18,7 +18,9 @@ lifecycle (:class:`~pfem_dolfinx.analysis.lifecycle.PfemAnalysis`):
 - outputs (docs/model.md §9): ``Fc_N = −Σ f_x · w`` and ``Ff_N = −Σ f_y · w`` with f the contact
   forces on the workpiece nodes; the columns of :data:`COLUMNS`; the chip thickness, shear angle,
   contact length, force parts and shear zone averaged over the steady window; the stopping rule
-  ``cut.until_ci95_rel``; ``fields.png``, ``forces.png``, ``contact_stress.csv/png``.
+  ``cut.until_ci95_rel``; ``fields.png``, ``forces.png``, ``contact_stress.csv/png``; with
+  ``wear.model = "usui"`` the wear rate along the tool surface, ``tool_wear.csv/png``
+  (docs/wear.md).
 """
 
 from __future__ import annotations
@@ -46,16 +48,22 @@ from pfem_dolfinx.contact.conduction import ConductingBody, solve_heat_with_bodi
 from pfem_dolfinx.contact.penalty import ContactParameters, NodalContact
 from pfem_dolfinx.contact.self_contact import SelfContact
 from pfem_dolfinx.contact.solve import solve_contact
+from pfem_dolfinx.contact.wear import UsuiWear
 from pfem_dolfinx.pfem.remesh import RemeshParameters
 from pfem_dolfinx.pfem.workpiece import graded_polygon_cloud
 from pfem_dolfinx.units import ZERO_C_IN_K, effusivity, kelvin, workpiece_share, young_modulus
 
-__all__ = ["COLUMNS", "CutSetup", "Cutting"]
+__all__ = ["COLUMNS", "WEAR_COLUMNS", "CutSetup", "Cutting"]
 
 # Cutting zone of the size field: radius FINE_FEEDS f + r_β around the edge centre, then the
 # size grows by GRADING per unit distance up to mesh.size_m (docs/validation.md).
 FINE_FEEDS = 1.5
 GRADING = 0.3
+#: A workpiece node that starts a step deeper in the tool than OVERCLOSURE_TOL tip spacings
+#: (never a penalty equilibrium, ≈ 1e-4 at GPa pressures; the depth from which a new boundary
+#: particle is projected out) is pushed out by at most OVERCLOSURE_STEP tip spacings per step.
+OVERCLOSURE_TOL = 0.01
+OVERCLOSURE_STEP = 0.05
 #: Points sampled along the shear plane for the shear-zone means.
 SHEAR_ZONE_SAMPLES = 11
 SHEAR_ZONE = (
@@ -64,6 +72,8 @@ SHEAR_ZONE = (
     "shear_zone_strain_rate_per_s",
 )
 FORCE_PARTS = tuple(f"{c}_{part}_N" for c in ("Fc", "Ff") for part in SURFACE_PARTS)
+#: tool_wear.csv columns (wear.model = "usui").
+WEAR_COLUMNS = ("s_m", "sigma_n_Pa", "slip_velocity_m_per_s", "temperature_C", "wear_rate_m_per_s")
 #: forces.csv columns after those of every run.
 COLUMNS = (
     "contact_length_m", "chip_thickness_m", "penetration_rel", "max_temperature_C", "tool_work_J",
@@ -176,6 +186,10 @@ class Cutting(PfemProblem):
             slip_regularization_m_per_s=scene.contact.slip_velocity_m_per_s,
             smoothing_m=scene.contact.smoothing * setup.tip,
             slip_length_m=scene.contact.slip_length * setup.tip,
+            # a particle the remesh had to leave inside the tool (its projection would have
+            # flattened a cell) comes out over several steps (docs/model.md §7.5)
+            overclosure_step_m=OVERCLOSURE_STEP * setup.tip,
+            overclosure_tol_m=OVERCLOSURE_TOL * setup.tip,
         )
         self.contact = NodalContact(setup.tool, law)
         self.self_contact = (
@@ -187,6 +201,7 @@ class Cutting(PfemProblem):
                     / setup.tip,
                 ),
                 layer_m=scene.contact.self_contact_layer * setup.tip,
+                obstacle=lambda x, t: setup.tool.signed_distance(x, t)[0],
             )  # fmt: skip
             if scene.contact.self_contact
             else None
@@ -220,6 +235,7 @@ class Cutting(PfemProblem):
             sliver_passes=6,
         )  # fmt: skip
         self.surface = ToolSurface(setup.tool, feed=setup.feed, tip=setup.tip, comm=comm)
+        self.wear = UsuiWear.from_scene(scene.wear) if scene.wear.model == "usui" else None
         self.chip_thickness = math.nan
         self.shear_zone = [math.nan] * len(SHEAR_ZONE)
 
@@ -295,6 +311,10 @@ class Cutting(PfemProblem):
         row.update(self.surface.force_parts(found, t, self.setup.width))
         row.update(zip(SHEAR_ZONE, self.shear_zone, strict=True))
         self.surface.record(found, t, self.setup.v * t)
+        if self.wear is not None:
+            self.surface.record_wear(found, t, self.setup.v * t,
+                                     self._tool_surface_temperature(run.mesh, found, t),
+                                     self.wear)  # fmt: skip
         if self.self_contact is not None:
             length = self.self_contact.contact_length()
             row["self_contact_length_m"] = length
@@ -304,6 +324,20 @@ class Cutting(PfemProblem):
             self.self_contact_length = max(self.self_contact_length, length)
         else:
             row["self_contact_length_m"] = 0.0
+
+    def _tool_surface_temperature(self, mesh: Any, found: Any, t: float) -> np.ndarray:
+        """Tool surface temperature (K) where each boundary block of ``found`` meets the tool:
+        the conducting tool's own surface temperature there; without tool conduction the
+        interface temperature, which both sides share (the workpiece node's, docs/model.md §6);
+        the initial temperature without heat. With ``wear.temperature = "chip"`` the
+        workpiece node's temperature always (docs/wear.md)."""
+        if "tool" in self.bodies and self.scene.wear.temperature == "tool":
+            body = self.bodies["tool"]
+            s = body.surface_coordinate(found.x_end - self.setup.tool.offset(t))
+            return np.interp(s, body.face_s, body.face_temperature())
+        if mesh.heat is not None:
+            return mesh.heat.T.x.array[mesh.block_to_T[found.blocks]].copy()
+        return np.full(found.blocks.size, kelvin(self.scene.initial.temperature_C))
 
     def stop(self, run: Any, t: float, end_time: float) -> bool:
         """The end of the cut: ``"length"`` (cut.length_m done), ``"ci95"`` (the
@@ -329,17 +363,21 @@ class Cutting(PfemProblem):
         tol, tip, body = 1e-6 * self.setup.tip, self.setup.tip, self.contact.body
 
         def protect(x: np.ndarray) -> np.ndarray:
-            # the nodes on (or within half a tip spacing of) the tool, and the fixed sides
+            # the nodes on (or within half a tip spacing of) the tool, those of closed or
+            # closing self-contacts, and the fixed sides
             fixed = (x[:, 0] <= tol) | (x[:, 1] <= tol)
             if rescue:
                 return fixed
             gap, _ = body.signed_distance(x, t)
-            return (gap < 0.5 * tip) | fixed
+            held = (gap < 0.5 * tip) | fixed
+            if self.self_contact is not None:
+                held[self.self_contact.held()] = True
+            return held
 
         def project(x: np.ndarray) -> np.ndarray:
             gap, normal = body.signed_distance(x, t)
             # deeper than any penalty equilibrium (≈ 1e-4 tip at GPa contact pressures): inserted
-            inside = gap < -0.01 * tip
+            inside = gap < -OVERCLOSURE_TOL * tip
             x = x.copy()
             x[inside] -= gap[inside, None] * normal[inside]  # onto the tool surface
             return x
@@ -414,7 +452,26 @@ class Cutting(PfemProblem):
         travel = np.array([r["tool_travel_m"] for r in h])
         touched = np.flatnonzero(Fc > 1e-3 * max(float(np.max(Fc)), 0.0))
         out["contact_travel_m"] = float(travel[-1] - travel[touched[0]]) if touched.size else 0.0
+        if self.wear is not None:
+            out.update(self._wear_maxima((steady.start, steady.end)))
         return out
+
+    def _wear_maxima(self, window: tuple[float, float]) -> dict[str, float | None]:
+        """The largest steady-window wear rate on the rake face (the crater), the edge arc and
+        the flank face, and where on the surface (ξ) the crater and flank maxima sit."""
+        profile = self.surface.mean_wear_profile(window)
+        out: dict[str, float | None] = {}
+        if self.comm.rank == 0:
+            xi, (top, low) = self.surface.grid, self.surface.arc_bounds
+            rate = profile[3] if profile is not None else np.zeros(xi.size)
+            for part, sel in (("crater", xi > top), ("edge", (xi >= low) & (xi <= top)),
+                              ("flank", xi < low)):  # fmt: skip
+                k = int(np.argmax(np.where(sel, rate, -np.inf)))
+                out[f"wear_rate_{part}_max_m_per_s"] = float(rate[k]) if sel.any() else None
+                if part != "edge":
+                    out[f"wear_rate_{part}_xi_m"] = (float(xi[k]) if sel.any() and rate[k] > 0
+                                                     else None)  # fmt: skip
+        return self.comm.bcast(out, root=0)
 
     def checkpoint_extras(self):
         scalars = {
@@ -443,6 +500,13 @@ class Cutting(PfemProblem):
             np.savetxt(output.directory / "contact_stress.csv",
                        np.column_stack([self.surface.grid, *profile]), delimiter=",",
                        header="xi_m,normal_stress_Pa,shear_stress_Pa", comments="",
+                       fmt="%.9g")  # fmt: skip
+        wear = self.surface.mean_wear_profile(window) if self.wear is not None else None
+        if self.comm.rank == 0 and wear is not None:
+            np.savetxt(output.directory / "tool_wear.csv",
+                       np.column_stack([self.surface.grid, wear[0], wear[1],
+                                        wear[2] - ZERO_C_IN_K, wear[3]]),
+                       delimiter=",", header=",".join(WEAR_COLUMNS), comments="",
                        fmt="%.9g")  # fmt: skip
         if not pictures:
             return
@@ -477,4 +541,9 @@ class Cutting(PfemProblem):
                 output.directory / "contact_stress.png", self.surface.grid, *profile,
                 friction=self.scene.contact.friction, arc_bounds=self.surface.arc_bounds,
                 title=f"{name}: steady-window mean",
+            )  # fmt: skip
+        if wear is not None:
+            plots.plot_tool_wear(
+                output.directory / "tool_wear.png", self.surface.grid, *wear,
+                arc_bounds=self.surface.arc_bounds, title=f"{name}: Usui wear rate, steady window",
             )  # fmt: skip

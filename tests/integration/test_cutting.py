@@ -157,11 +157,12 @@ def test_outputs_of_the_contract(short_cut):
 @pytest.fixture(scope="module")
 def long_cut(tmp_path_factory):
     """The demo cut far enough for a chip whose thickness the stations of docs/model.md §9.5 see
-    (their far end is 3 f + r_β up the rake face)."""
+    (their far end is 3 f + r_β up the rake face); with the wear law on (post-processing only)."""
     out = tmp_path_factory.mktemp("long")
-    scene = config.load(DEMO, ["cut.length_m=0.45e-3", "output.fields=false", "output.png=false"])
+    scene = config.load(DEMO, ["cut.length_m=0.45e-3", "output.fields=false", "output.png=false",
+                               'wear.model="usui"'])  # fmt: skip
     assert run_scene(scene, out, comm=MPI.COMM_SELF) == 0
-    return scene, json.loads((out / "summary.json").read_text())
+    return scene, json.loads((out / "summary.json").read_text()), out
 
 
 @pytest.mark.serial
@@ -170,7 +171,7 @@ def test_chip_measurements_of_a_formed_chip(long_cut):
     absurdly so (r > 1/4); the shear angle is Merchant's relation of r (13–43° at γ = −6°); the
     contact reaches past the edge arc; the shear zone is hotter than the bulk and flows at least
     at the virgin flow stress of its temperature."""
-    scene, s = long_cut
+    scene, s, _ = long_cut
     f, r_b = scene.cut.feed_mm * 1e-3, scene.tool.edge_radius_m
     assert f < s["chip_thickness_m"] < 4.0 * f
     phi = shear_angle_deg(f, s["chip_thickness_m"], scene.tool.rake_angle_deg)
@@ -183,6 +184,39 @@ def test_chip_measurements_of_a_formed_chip(long_cut):
     assert s["shear_zone_strain_rate_per_s"] > 0.0
     for key in ("Fc_mean_N", "Ff_mean_N", "Fc_rake_N", "Fc_edge_N"):
         assert math.isfinite(s[key]) and s[key] > 0.0, key
+
+
+@pytest.mark.serial
+def test_tool_wear_profile_of_a_formed_chip(long_cut):
+    """What Usui's law reads along the tool (docs/wear.md): the flank slides over the machined
+    surface, which is at rest, at the cutting speed exactly (the median slip speed of the flank
+    points near the workpiece within 2 % of v_c: the surface there springs back by less than
+    1 % of v_c per step); the chip, thicker than the feed, cannot slide over the rake face faster
+    than the cut (v_s ≤ v_c f/h_c·(1 + 10 %) where it presses on it); no wear without contact
+    pressure; the summary's crater, edge and flank maxima are the maxima of the file's column
+    on those parts, and the largest wear is where the chip presses on the hot edge region."""
+    scene, s, out = long_cut
+    rows = np.genfromtxt(out / "tool_wear.csv", delimiter=",", names=True)
+    assert rows.dtype.names == ("s_m", "sigma_n_Pa", "slip_velocity_m_per_s", "temperature_C",
+                                "wear_rate_m_per_s")  # fmt: skip
+    v = scene.cut.speed_m_per_min / 60.0
+    f = scene.cut.feed_mm * 1e-3
+    surface = measurements.ToolSurface(CutSetup.from_scene(scene).tool, feed=f,
+                                       tip=scene.mesh.tip_size_m, comm=MPI.COMM_SELF)  # fmt: skip
+    top, low = surface.arc_bounds
+    xi, sigma, slip, rate = (rows["s_m"], rows["sigma_n_Pa"], rows["slip_velocity_m_per_s"],
+                             rows["wear_rate_m_per_s"])  # fmt: skip
+    near = np.isfinite(rows["temperature_C"])
+    flank = near & (xi < low - 2 * scene.mesh.tip_size_m) & (xi > low - 0.2e-3)
+    assert flank.sum() >= 10
+    assert np.median(slip[flank]) == pytest.approx(v, rel=0.02)
+    pressed = (xi > top) & (sigma > 0.1 * sigma.max())
+    assert pressed.any() and np.all(slip[pressed] <= 1.1 * v * f / s["chip_thickness_m"])
+    assert np.all(rate[sigma <= 0.0] == 0.0) and np.all(rate >= 0.0)
+    for part, sel in (("crater", xi > top), ("edge", (xi >= low) & (xi <= top)),
+                      ("flank", xi < low)):  # fmt: skip
+        assert s[f"wear_rate_{part}_max_m_per_s"] == pytest.approx(rate[sel].max(), rel=1e-8)
+    assert rate.max() > 0.0 and top - 2 * f < xi[np.argmax(rate)] < top + 2 * f
 
 
 @pytest.mark.serial

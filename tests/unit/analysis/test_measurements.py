@@ -167,3 +167,30 @@ def test_sample_cells_finds_the_containing_triangle():
     values = np.array([[1.0], [2.0]])
     got = measurements.sample_cells(vertices, values, np.array([[0.2, 0.2], [0.8, 0.8], [2, 2]]))
     assert got[0, 0] == 1.0 and got[1, 0] == 2.0 and math.isnan(got[2, 0])
+
+
+def test_wear_profiles_average_over_travel_and_survive_a_checkpoint():
+    """The steady-window mean of the recorded wear profiles (docs/wear.md) weighs each step by
+    the travel it stands for; a point where a step had no node near the tool (T = NaN) is left
+    out of that point's mean only; the profiles go through the checkpoint arrays unchanged."""
+    from mpi4py import MPI
+
+    g = ToolGeometry(rake_angle_deg=-6.0, clearance_angle_deg=6.0, edge_radius_m=30e-6)
+    tool = CuttingTool(g, lowest_point=(1e-3, 0.5e-3), velocity=(-3.0, 0.0))
+    surface = measurements.ToolSurface(tool, feed=1e-4, tip=2e-5, comm=MPI.COMM_SELF)
+    n = surface.grid.size
+    first = np.array([np.full(n, 1e9), np.full(n, 1.0), np.full(n, 900.0), np.full(n, 2e-9)])
+    second = first * 3.0
+    second[2, :10] = np.nan  # no node near the tool there in this step
+    surface.wear_profiles = [(1e-4, first), (3e-4, second)]  # the second stands for 2e-4 m
+    mean = surface.mean_wear_profile((0.0, 1.0))
+    np.testing.assert_allclose(mean[[0, 1, 3]], (first + 2 * second)[[0, 1, 3]] / 3, rtol=1e-14)
+    np.testing.assert_allclose(mean[2, :10], 900.0, rtol=1e-14)  # the first step's alone
+    np.testing.assert_allclose(mean[2, 10:], (900.0 + 2 * 2700.0) / 3, rtol=1e-14)
+    assert surface.mean_wear_profile((2e-4, 2.5e-4)) is None  # nothing recorded there
+    restored = measurements.ToolSurface(tool, feed=1e-4, tip=2e-5, comm=MPI.COMM_SELF)
+    restored.restore_profiles({"contact_travel": np.zeros(0),
+                               "contact_profiles": np.zeros((0, 2, n)),
+                               **{k: v for k, v in surface.profile_arrays().items()
+                                  if k.startswith("wear")}})  # fmt: skip
+    np.testing.assert_array_equal(restored.mean_wear_profile((0.0, 1.0)), mean)

@@ -56,3 +56,31 @@ def test_exhausted_cutbacks_raise_run_failed():
             max_cutbacks=3,
         )
     assert m.accepted == [] and m.restores == 4
+
+
+class Alternating(Model):
+    """Every other attempt fails whatever dt, and the converged ones are hard (no growth): the
+    livelock of a run that converges only at ever smaller steps."""
+
+    def __init__(self):
+        super().__init__(dt_ok=1.0)
+        self.calls = 0
+
+    def attempt(self, t, dt):
+        self.calls += 1
+        if self.calls % 2 == 0:
+            raise StepFailed("out of balance at any dt")
+        return StepResult(iterations=20)
+
+
+def test_collapsing_time_step_stops_at_the_floor():
+    """One success, one failure, a halving: without the floor Δt shrinks for ever (the march
+    would run 1e3 steps to reach dt = 1e-300); with it the run stops once a retry would go below
+    dt_min, after log2(dt/dt_min) halvings, and says why."""
+    m = Alternating()
+    with pytest.raises(RunFailed, match="time step collapsed"):
+        march(end_time=1.0, dt=1e-3, attempt=m.attempt, restore=m.restore, accept=m.accept,
+              max_cutbacks=6, dt_min=1e-8)  # fmt: skip
+    dts = [dt for _, dt in m.accepted]
+    assert min(dts) >= 1e-8 and len(dts) == 17  # 1e-3 / 2^16 ≥ 1e-8 > 1e-3 / 2^17
+    assert sum(dts) < 2e-3  # the run made no real progress: it had to stop

@@ -27,11 +27,16 @@ from pfem_dolfinx.physics.mechanics import MechanicsStep
 RNG = np.random.default_rng(3)
 
 
-@pytest.mark.parametrize("smoothing, slip_length", [(0.0, 0.0), (5e-7, 0.0), (0.0, 2e-6)])
-def test_tangent_matches_central_differences(smoothing, slip_length):
+@pytest.mark.parametrize(
+    "smoothing, slip_length, overclosure",
+    [(0.0, 0.0, 0.0), (5e-7, 0.0, 0.0), (0.0, 2e-6, 0.0), (0.0, 0.0, 2e-7)],
+)
+def test_tangent_matches_central_differences(smoothing, slip_length, overclosure):
     """Also with the quadratic onset of the pressure (δ = 5e-7 m: a quarter of the nodes lie
-    in the smoothed band of penetrations |g| ≤ δ), and with the slip-length floor active
-    (2e-6 m / Δt = 0.2 m/s > v_reg = 0.05 m/s)."""
+    in the smoothed band of penetrations |g| ≤ δ), with the slip-length floor active
+    (2e-6 m / Δt = 0.2 m/s > v_reg = 0.05 m/s), and with the gradual removal of overclosures
+    (nodes starting up to 1e-6 m deep, tolerance 1e-7 m: the kept depth is a constant of the
+    step, so the tangent is the same law's)."""
     platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.3, 0.0))
     contact = NodalContact(
         platen,
@@ -41,6 +46,8 @@ def test_tangent_matches_central_differences(smoothing, slip_length):
             slip_regularization_m_per_s=0.05,
             smoothing_m=smoothing,
             slip_length_m=slip_length,
+            overclosure_step_m=overclosure,
+            overclosure_tol_m=0.5 * overclosure,
         ),
     )
     n = 40
@@ -62,6 +69,28 @@ def test_tangent_matches_central_differences(smoothing, slip_length):
     far &= np.abs(np.abs(res.gap) - smoothing) > 1e-11  # and from the end of the smoothing
     scale = np.abs(res.tangent[far]).max()
     np.testing.assert_allclose(fd[far], res.tangent[far], atol=1e-6 * scale)
+
+
+def test_overclosed_node_is_pushed_out_one_removal_step_at_a_time():
+    """A node that starts the step deeper than the tolerance is pushed only by the penetration
+    beyond its starting depth less one removal step: at rest it feels ε A (s_r) with s_r the
+    removal step (closed form), a node that comes out by s_r feels nothing, and one within the
+    tolerance feels its whole depth as before; the deep node's force does not grow with its
+    depth (the cell it would crush in one step)."""
+    platen = Platen(point=(0.0, 0.0), normal=(0.0, 1.0), velocity=(0.0, 0.0))
+    eps, step, tol = 1e15, 2e-7, 1e-7
+    contact = NodalContact(platen, ContactParameters(eps, overclosure_step_m=step,
+                                                     overclosure_tol_m=tol))  # fmt: skip
+    depth = np.array([3e-6, 1e-6, 5e-8])  # two overclosed nodes, one within the tolerance
+    x_n = np.column_stack([np.zeros(3), -depth])
+    length = np.full(3, 1e-5)
+    rest = contact.evaluate(x_n, np.zeros((3, 2)), length, t_next=1e-6, dt=1e-6)
+    np.testing.assert_allclose(rest.force[:, 1], eps * length * np.array([step, step, 5e-8]),
+                               rtol=1e-12)  # fmt: skip
+    out = np.zeros((3, 2))
+    out[:2, 1] = step  # the two deep nodes come out by one removal step
+    moved = contact.evaluate(x_n, out, length, t_next=1e-6, dt=1e-6)
+    assert np.all(moved.force[:2] == 0.0)
 
 
 def test_smoothed_onset_is_continuous_and_shifts_the_law():

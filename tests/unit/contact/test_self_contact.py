@@ -122,6 +122,59 @@ def test_closed_gap_repels_by_the_penalty_law_with_action_equal_reaction():
     assert res.force[n_a:n_a + 2, 1].sum() > 0.0  # the plate is pushed up  # fmt: skip
 
 
+@pytest.mark.parametrize("gap, held", [(0.2, True), (1.2, True), (1.6, False)])
+def test_nodes_of_closing_contacts_are_held_for_the_remesh(gap, held):
+    """The nodes a remesh must not remove (docs/model.md §7.5): those of the pairs closer than
+    three layers (3 δ = 1.5 here), in contact (g = 0.2) or closing (g = 1.2): A's top face with
+    its two corners (their normals, the mean of the top's and the side's, still face B), and the
+    end nodes of B's segment; nothing of a pair farther apart (1.6), and never A's other nodes."""
+    pts, edges, _, n_a = square_under_plate(gap=gap)
+    c = bound(pts, edges, PARAMS)
+    evaluate(c, pts, np.zeros_like(pts), tributary(pts, edges))
+    top = np.flatnonzero(np.abs(pts[:n_a, 1] - 1.0) < 1e-12)
+    expected = set(top.tolist()) | {n_a, n_a + 1} if held else set()  # B's bottom segment ends
+    assert set(c.held().tolist()) == expected
+
+
+def bound_with_obstacle(points, edges, params, obstacle, layer=0.5):
+    c = bound(points, edges, params, layer=layer)
+    c.obstacle = obstacle
+    return c
+
+
+def test_a_rigid_body_between_two_surfaces_keeps_them_apart():
+    """docs/contact.md: a pair whose line of action crosses the tool (the rake and flank sides
+    of the workpiece around the edge) exerts nothing; a body beside the pair changes nothing;
+    a node the tool holds (within a layer of it) is not a self-contact node."""
+    pts, edges, top, n_a = square_under_plate(gap=0.2)
+    length = tributary(pts, edges)
+    zero = np.zeros_like(pts)
+    free = evaluate(bound(pts, edges, PARAMS), pts, zero, length)
+    assert free.active.any()
+
+    def slab(y0, y1):  # signed distance of the strip y0 < y < y1 (negative inside)
+        return lambda x, t: np.maximum(y0 - x[:, 1], x[:, 1] - y1)
+
+    # the body between the plate and the square, which close on each other from 1.2 apart
+    # (watched: the approach limits Δt, and the nodes are held for the remesh): not with the
+    # strip 1.6 < y < 1.8 between them
+    far, _, _, _ = square_under_plate(gap=1.2)
+    closing = np.zeros_like(far)
+    closing[:n_a, 1] = 0.1
+    watched = bound(far, edges, PARAMS)
+    evaluate(watched, far, closing, length)
+    assert np.isfinite(watched.dt_limit) and watched.held().size > 0
+    blocked = bound_with_obstacle(far, edges, PARAMS, slab(1.6, 1.8))
+    evaluate(blocked, far, closing, length)
+    assert blocked.dt_limit == np.inf and blocked.held().size == 0
+    aside = evaluate(bound_with_obstacle(pts, edges, PARAMS, slab(5.0, 6.0)), pts, zero, length)
+    np.testing.assert_array_equal(aside.force, free.force)
+    # a tool just below A's top face (0.3 < δ = 0.5 from it): A's top nodes are the tool's; the
+    # plate's bottom segment nodes face no segment of A (module docstring), so nothing acts
+    held = evaluate(bound_with_obstacle(pts, edges, PARAMS, slab(0.5, 0.7)), pts, zero, length)
+    assert np.all(held.force == 0.0)
+
+
 def test_friction_follows_the_regularized_coulomb_law():
     """A's top slides by v Δt along +x under the resting plate: f_T / f_N = −μ v/√(v² + v_reg²)
     on each of its top nodes (the plate's own nodes do not move)."""
