@@ -65,7 +65,7 @@ class Draw:
             else "no heat"  # fmt: skip
         return (
             f"#{self.index} v={v['cut.speed_m_per_min']:.0f} f={v['cut.feed_mm']:.3f} "
-            f"α={v['tool.rake_angle_deg']:+.0f}° γ={v['tool.clearance_angle_deg']:.0f}° "
+            f"γ={v['tool.rake_angle_deg']:+.0f}° α={v['tool.clearance_angle_deg']:.0f}° "
             f"r={1e6 * v['tool.edge_radius_m']:.0f}µm μ={v['contact.friction']:.2f} "
             f"T0={v['initial.temperature_C']:.0f}°C {model} {heat}"
         )
