@@ -81,8 +81,9 @@ def main() -> None:
         soak(args.soak)
         return
     cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", args.scene, "--out", args.out,
-           "--set", f"cut.length_m={args.travel!r}", "--set", "output.fields=false",
-           "--set", "output.png=false"]  # fmt: skip
+           "--set", f"cut.length_m={args.travel!r}", "--set", "cut.until_ci95_rel=0.0",
+           "--set", "output.fields=false", "--set", "output.png=false"]  # fmt: skip
+    # (the test scenes cut on to their half-width rule; the benchmark's travel is fixed)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     s = json.loads((Path(args.out) / "summary.json").read_text())
     steps = s["steps"]
