@@ -125,6 +125,21 @@ class NodalContact:
     def __init__(self, body: RigidBody, params: ContactParameters) -> None:
         self.body = body
         self.params = params
+        self._kept: tuple[Array, float, Array] | None = None  # (x_n, t_n, depth) of the step
+
+    def _kept_depth(self, x_n: Array, t_n: float) -> Array:
+        """The depth (≤ 0, m) each node may keep at the end of a step that starts at x_n, t_n:
+        for a node overclosed at the start, its starting depth less one removal step; 0
+        elsewhere. It depends on the start of the step only, so it is computed once per step
+        (for the array ``x_n`` the Newton iterations of a step share) and reused."""
+        if self._kept is not None and self._kept[0] is x_n and self._kept[1] == t_n:
+            return self._kept[2]
+        p = self.params
+        g_start, _ = self.body.signed_distance(x_n, t_n)
+        depth = np.where(g_start < -p.overclosure_tol_m,
+                         np.minimum(g_start + p.overclosure_step_m, 0.0), 0.0)  # fmt: skip
+        self._kept = (x_n, t_n, depth)
+        return depth
 
     def evaluate(
         self, x_n: Array, du: Array, length: Array, *, t_next: float, dt: float
@@ -142,12 +157,7 @@ class NodalContact:
         x = x_n + du
         g, nrm = self.body.signed_distance(x, t_next)
         if p.overclosure_step_m > 0.0:
-            # overclosed at the start of the step: measure the penetration from the depth the
-            # node may keep at its end (its starting depth less one removal step)
-            g_start, _ = self.body.signed_distance(x_n, t_next - dt)
-            keep = np.where(g_start < -p.overclosure_tol_m,
-                            np.minimum(g_start + p.overclosure_step_m, 0.0), 0.0)  # fmt: skip
-            g = g - keep
+            g = g - self._kept_depth(x_n, t_next - dt)
         active = g < 0.0
         eps_a = p.penalty_Pa_per_m * length * active  # ε_N A on active nodes, 0 elsewhere
         pen = np.maximum(-g, 0.0)
@@ -165,13 +175,14 @@ class NodalContact:
         v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
         P = np.eye(2)[None] - np.einsum("ni,nj->nij", nrm, nrm)
         v_t = np.einsum("nij,nj->ni", P, v_rel)
-        slip = np.sqrt(np.einsum("ni,ni->n", v_t, v_t))
+        slip2 = np.einsum("ni,ni->n", v_t, v_t)
+        slip = np.sqrt(slip2)
         if p.friction > 0.0:
             v_reg = max(p.slip_regularization_m_per_s, p.slip_length_m / dt)
-            s = np.sqrt(np.einsum("ni,ni->n", v_t, v_t) + v_reg**2)
+            s = np.sqrt(slip2 + v_reg**2)
             e_t = v_t / s[:, None]
             force += -p.friction * f_n[:, None] * e_t
-            power = p.friction * f_n * np.einsum("ni,ni->n", v_t, v_t) / s
+            power = p.friction * f_n * slip2 / s
             # d(f_n)/dΔu = −ε A n (a row); d(v_t/s)/dΔu = (I/s − v_t v_tᵀ/s³) P / dt
             d_fn = -slope[:, None] * nrm
             d_et = (

@@ -236,8 +236,8 @@ class SelfContact:
             # the body between them do not touch: the pair's line of action, from the node to
             # its projection, must not pass through it (its midpoint tested)
             proj = X[a[j]] + xi[:, None] * seg[j]
-            clear = (self.obstacle(X[i], t) >= delta) & (
-                self.obstacle(0.5 * (X[i] + proj), t) >= 0.0)  # fmt: skip
+            d_node, d_mid = np.split(self.obstacle(np.vstack([X[i], 0.5 * (X[i] + proj)]), t), 2)
+            clear = (d_node >= delta) & (d_mid >= 0.0)
             i, j, xi, g, delta = i[clear], j[clear], xi[clear], g[clear], delta[clear]
         if i.size == 0:
             return force, tangent, power, gap, empty

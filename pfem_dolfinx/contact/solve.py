@@ -69,11 +69,12 @@ def solve_contact(
     comm = mesh.domain.comm
     x = mesh.positions()
     blocks = mesh.boundary_blocks
+    x_b = x[blocks]  # the same array at every Newton iteration of the step
     length = mesh.tributary_lengths()
     found: dict[str, ContactResult] = {}
 
     def load(du: np.ndarray, h: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        res = {k: c.evaluate(x[blocks], du[blocks], length, t_next=t + h, dt=h)
+        res = {k: c.evaluate(x_b, du[blocks], length, t_next=t + h, dt=h)
                for k, c in bodies.items()}  # fmt: skip
         found.update(res)
         force = sum(r.force for r in res.values())
