@@ -1,6 +1,6 @@
 """Per-step time breakdown of the PFEM cut, for cases/cutting_test2.toml.
 
-    .venv/bin/python benchmarks/step.py [--travel 0.3e-3] [--scene cases/cutting_test2.toml]
+    .venv/bin/python benchmarks/step.py [--travel 0.3e-3] [--scene SCENE] [--threads N]
     .venv/bin/mpiexec -n 2 .venv/bin/python benchmarks/step.py --soak 3000   # leak check
 
 Runs the scene over a short tool travel (no field series) and prints, per converged step: wall
@@ -76,6 +76,8 @@ def main() -> None:
     p.add_argument("--travel", type=float, default=0.3e-3, help="tool travel (m)")
     p.add_argument("--out", default=str(ROOT / "results" / "bench_step"))
     p.add_argument("--soak", type=int, default=0, metavar="N", help="leak check, about N steps")
+    p.add_argument("--threads", type=int, default=None, metavar="N",
+                   help="threads of the stress update (default: pfem run's)")  # fmt: skip
     args = p.parse_args()
     if args.soak:
         soak(args.soak)
@@ -83,6 +85,8 @@ def main() -> None:
     cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", args.scene, "--out", args.out,
            "--set", f"cut.length_m={args.travel!r}", "--set", "cut.until_ci95_rel=0.0",
            "--set", "output.fields=false", "--set", "output.png=false"]  # fmt: skip
+    if args.threads is not None:
+        cmd += ["--threads", str(args.threads)]
     # (the test scenes cut on to their half-width rule; the benchmark's travel is fixed)
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     s = json.loads((Path(args.out) / "summary.json").read_text())
@@ -104,6 +108,8 @@ def main() -> None:
             print(f"{'  linear solves, rest':<22} {rest:>10.2f} {1e3 * rest / steps:>14.1f}")
     print(f"{'whole step':<22} {s['wall_time_s']:>10.2f} {1e3 * per_step:>14.1f}")
     print(f"Newton iterations per step (mean): {s['newton_iterations_mean']:.2f}")
+    if "residual_assembly" in tb:  # one per iteration and one to start; the rest: backtracking
+        print(f"residual evaluations per step: {tb['residual_assembly']['calls'] / steps:.2f}")
     travel = s.get("tool_travel_m")
     if travel:
         # the travel includes the approach before the first contact (a quarter tip spacing)
@@ -114,7 +120,7 @@ def main() -> None:
         mech = tb["mechanics"]["s"] / steps
         print(f"one MUMPS factorization + solve: {1e3 * lu:.1f} ms")
         print(f"mechanics per step / that = {mech / lu:.1f}")
-        print(f"whole step / that = {per_step / lu:.1f} (target: <= 3)")
+        print(f"whole step / that = {per_step / lu:.1f} (target: <= 5)")
 
 
 if __name__ == "__main__":

@@ -39,6 +39,13 @@ def register(sub: Any) -> None:
         action="store_true",
         help="continue from the checkpoint in the output folder (kinds with checkpoints: cutting)",
     )
+    run.add_argument(
+        "--threads",
+        type=int,
+        default=None,
+        metavar="N",
+        help="threads of the stress update per rank (default: this machine's cores / ranks)",
+    )
     _add_set(run)
     run.set_defaults(func=cmd_run)
 
@@ -79,12 +86,25 @@ def cmd_check(args: argparse.Namespace) -> int:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    threads = getattr(args, "threads", None)
+    if threads is not None and threads < 1:
+        raise InputError(f"--threads: expected an integer >= 1, got {threads}")
     scene = config.load(args.scene, args.overrides)
     out = Path(args.out) if args.out else Path("results") / scene.case.name
     resume = None
     if getattr(args, "restart", False):
         resume = checkpoint_rows(scene, out)
-    return run_scene(scene, out, petsc_args=getattr(args, "petsc_args", []), resume_rows=resume)
+    return run_scene(scene, out, petsc_args=getattr(args, "petsc_args", []), resume_rows=resume,
+                     threads=threads)  # fmt: skip
+
+
+def default_threads(ranks: int) -> int:
+    """Threads of the stress update of one rank when ``--threads`` is not given: the cores
+    this process may run on, shared among the ``ranks`` ranks (at least 1)."""
+    import os
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    return max(1, (cores or 1) // max(1, ranks))
 
 
 def checkpoint_rows(scene: config.Scene, out: Path) -> int:
@@ -121,10 +141,12 @@ def run_scene(
     petsc_args: list[str] | None = None,
     comm: Any = None,
     resume_rows: int | None = None,
+    threads: int | None = None,
 ) -> int:
     """Run a validated scene into ``out``.
 
-    ``comm`` (default COMM_WORLD) is the communicator of the run.
+    ``comm`` (default COMM_WORLD) is the communicator of the run; ``threads`` the threads of the
+    stress update of each rank (default :func:`default_threads`).
 
     Returns:
         0 when the run finished, 130 when it was interrupted (Ctrl-C); ``summary.json`` then
@@ -144,7 +166,10 @@ def run_scene(
     if petsc_args:
         PETSc.Options().insertString(" ".join(petsc_args))
     comm = MPI.COMM_WORLD if comm is None else comm
+    from pfem_dolfinx import materials
     from pfem_dolfinx.forms.stabilization import uses_facets
+
+    threads = materials.set_threads(default_threads(comm.size) if threads is None else threads)
 
     if comm.size > 1 and uses_facets(scene.physics.stabilization):
         raise InputError(
@@ -157,8 +182,9 @@ def run_scene(
     )
     root = comm.rank == 0
     log.info(
-        "case %s (kind %s) on %d rank(s) -> %s", scene.case.name, scene.case.kind, comm.size, out
-    )
+        "case %s (kind %s) on %d rank(s), %d thread(s) each -> %s",
+        scene.case.name, scene.case.kind, comm.size, threads, out,
+    )  # fmt: skip
     try:
         summary = execute(scene, output)
     except RunFailed as err:

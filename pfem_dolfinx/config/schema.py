@@ -217,9 +217,10 @@ class SolverSection:
         kinds=("upsetting", "cutting"),
     )
     residual_guard: float = _f(
-        1e-4,
+        1e-3,
         "Factor by which the residual norm must have dropped from the first Newton iterate "
         "before the increment test may stop Newton.",
+        source="docs/model.md §5.6 (1e-4 and 1e-3 measured)",
         gt=0.0,
         lt=1.0,
         kinds=("upsetting", "cutting"),

@@ -141,6 +141,27 @@ class NodalContact:
         self._kept = (x_n, t_n, depth)
         return depth
 
+    def predict(self, x_n: Array, du: Array, t_n: float, dt: float) -> Array:
+        """The first Newton iterate ``du`` (n, 2) of a step, made to respect the body: a node in
+        contact at the start of the step keeps its gap (it slides along the body; the shift is
+        along the normal at the predicted position); the other nodes keep ``du``.
+
+        The straight-line predictor Δu = v Δt leaves the rounded edge along a chord and lifts
+        nodes off or pushes them into the face they slide on: nodes predicted off the tool or
+        deep in it started Newton with contact forces far from equilibrium and cost iterations
+        of backtracking (docs/model.md §5.5). Nodes that reach the body from outside are left
+        to Newton: put on its surface alone, with their neighbours where the predictor left
+        them, they strained their cells and cost more backtracking than they saved (measured in
+        docs/model.md §5.5). The converged step does not depend on the first iterate."""
+        g_start, _ = self.body.signed_distance(x_n, t_n)
+        touching = g_start < 0.0
+        if not np.any(touching):
+            return du
+        g_pred, nrm = self.body.signed_distance(x_n[touching] + du[touching], t_n + dt)
+        out = du.copy()
+        out[touching] += (g_start[touching] - g_pred)[:, None] * nrm
+        return out
+
     def evaluate(
         self, x_n: Array, du: Array, length: Array, *, t_next: float, dt: float
     ) -> ContactResult:
@@ -169,11 +190,13 @@ class NodalContact:
             f_n = eps_a * pen  # |f_N|
             slope = eps_a
         force = f_n[:, None] * nrm
-        # ∂(f_N n)/∂Δu = slope n ⊗ (−∇g) with ∇g = n  (curvature of n neglected)
-        tangent = -slope[:, None, None] * np.einsum("ni,nj->nij", nrm, nrm)
+        # ∂(f_N n)/∂Δu = slope n ⊗ (−∇g) with ∇g = n  (curvature of n neglected: docs/model.md
+        # §6.3 says why)
+        nn = np.einsum("ni,nj->nij", nrm, nrm)
+        tangent = -slope[:, None, None] * nn
         power = np.zeros_like(f_n)
         v_rel = du / dt - np.asarray(self.body.velocity)[None, :]
-        P = np.eye(2)[None] - np.einsum("ni,nj->nij", nrm, nrm)
+        P = np.eye(2)[None] - nn
         v_t = np.einsum("nij,nj->ni", P, v_rel)
         slip2 = np.einsum("ni,ni->n", v_t, v_t)
         slip = np.sqrt(slip2)

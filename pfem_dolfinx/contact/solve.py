@@ -60,8 +60,12 @@ def solve_contact(
     dt: float,
     *,
     to_workpiece: float,
+    predicted: bool = False,
 ) -> ContactSolve:
     """Solve the mechanical step with the rigid ``bodies`` in penalty contact with the boundary.
+
+    ``predicted``: the first iterate is the velocity predictor's (``MeshContext.predict``);
+    its nodes at a rigid body are then kept on it (:meth:`NodalContact.predict`).
 
     The friction heat of the converged iterate (the share ``to_workpiece``) is put into
     ``mesh.heat_in`` (per area of the boundary) when the heat step has a boundary source.
@@ -82,6 +86,16 @@ def solve_contact(
         coupling = tuple(np.concatenate([c[k] for c in parts]) for k in range(3)) if parts else None
         return blocks, force, sum(r.tangent for r in res.values()), coupling
 
+    if predicted and mesh.velocity is not None:
+        # the velocity predictor's first iterate, made to respect the rigid bodies
+        # (NodalContact.predict). Not without it: moving the nodes at a body alone, the rest of
+        # the body at rest, strains one layer of cells by the body's whole step (a coarse
+        # upsetting: 9 → 14 iterations and cut-backs), a worse start than Δu = 0
+        du_b = mesh.node_increment()[blocks]
+        for c in bodies.values():
+            if isinstance(c, NodalContact):
+                du_b = c.predict(x_b, du_b, t, dt)
+        mesh.set_node_increment(blocks, du_b)
     mesh.step.build(bcs, nodal_load=load)
     its = mesh.step.solve(dt).iterations
     owned = blocks < mesh.step.V.dofmap.index_map.size_local

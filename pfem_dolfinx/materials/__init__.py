@@ -36,6 +36,7 @@ __all__ = [
     "for_scene",
     "parameters",
     "scene_overrides",
+    "set_threads",
 ]
 
 #: Names accepted by :func:`create`.
@@ -83,3 +84,14 @@ def create(name: str, data: Mapping[str, Any] | None = None) -> J2Material:
         InputError: Unknown model or unknown data key.
     """
     return J2Material(name, load_data(name, data))
+
+
+def set_threads(n: int) -> int:
+    """Run the stress update's loop over points (``numba.prange``) on ``n`` threads of this
+    process, at most Numba's ``NUMBA_NUM_THREADS`` (the cores it found); returns the number
+    set. The result does not depend on it: each point is updated alone."""
+    import numba
+
+    n = max(1, min(int(n), int(numba.config.NUMBA_NUM_THREADS)))
+    numba.set_num_threads(n)
+    return n

@@ -1,8 +1,10 @@
 """Numba kernels of the J2 stress update of :class:`pfem_dolfinx.materials.j2.J2Material`.
 
-Loops over flattened points (``njit(cache=True)``); the algorithm, the tangent and the plane-strain
-conventions are stated in the docstring of :mod:`pfem_dolfinx.materials.j2`. The flow-stress law
-is selected by an integer model identifier, and every kernel takes the packed arrays of
+Loops over flattened points (``njit(cache=True)``; the stress update's loop runs on the threads
+set by :func:`pfem_dolfinx.materials.set_threads`, the points being independent); the
+algorithm, the tangent and the plane-strain conventions are stated in the docstring of
+:mod:`pfem_dolfinx.materials.j2`. The flow-stress law is selected by an integer model
+identifier, and every kernel takes the packed arrays of
 :class:`~pfem_dolfinx.materials.j2.KernelData` (layouts of :mod:`pfem_dolfinx.materials.layouts`).
 """
 
@@ -43,7 +45,7 @@ def sigma_y(model: int, prm: np.ndarray, co, eps_p: float, rate: float):
     return co[0] + co[1] * eps_p, co[1], 0.0
 
 
-@numba.njit(cache=True, error_model="numpy", fastmath=_FM)
+@numba.njit(cache=True, error_model="numpy", fastmath=_FM, parallel=True)
 def update_kernel(
     model: int,
     prm: np.ndarray,
@@ -79,7 +81,7 @@ def update_kernel(
     k = np.sqrt(2.0 / 3.0)
     third = 1.0 / 3.0
     bad = 0
-    for i in range(f.shape[0]):
+    for i in numba.prange(f.shape[0]):  # independent points: materials.set_threads
         f00 = f[i, 0, 0]
         f01 = f[i, 0, 1]
         f10 = f[i, 1, 0]

@@ -296,6 +296,11 @@ class MeshContext:
         """Current Δu iterate at the V blocks, shape (n_blocks, 2)."""
         return self.step.w.x.array[np.asarray(self.step.v_map)].reshape(-1, 2)
 
+    def set_node_increment(self, blocks: np.ndarray, du: np.ndarray) -> None:
+        """Set the Δu iterate (n, 2) of the V blocks ``blocks`` (owned or ghost, consistently
+        on every rank that holds them)."""
+        self.step.w.x.array[np.asarray(self.step.v_map).reshape(-1, 2)[blocks]] = du
+
     def output_functions(self) -> list[fem.Function]:
         """Converged fields for the field series: p and T (nodal), cell variables (DG0)."""
         dofs = self.cells_out[0].function_space.dofmap.list[: self.step.n_cells, 0]

@@ -219,7 +219,7 @@ class MechanicsStep:
         petsc_options: Mapping[str, Any] | None = None,
         e_u: float = 1e-3,
         e_p: float = 1e-3,
-        residual_guard: float = 1e-4,
+        residual_guard: float = 1e-3,
         timers: Timers | None = None,
     ) -> None:
         self.domain = domain
@@ -461,17 +461,15 @@ class MechanicsStep:
         return self.W.dofmap.index_map.local_to_global(dofs.ravel().astype(np.int32)).reshape(-1, 2)
 
     def _add_nodal_load_jacobian(self, A: Any) -> None:
-        """J −= ∂f/∂Δu: node by node (the 2×2 blocks lie in the FE sparsity pattern), then the
+        """J −= ∂f/∂Δu: the nodes' 2×2 blocks (they lie in the FE sparsity pattern), then the
         couplings between nodes (new nonzeros: allowed on this matrix for them), of the rows
         this rank owns."""
         if self._load is None:
             return
         dofs, _, tangent = self._load
-        if len(dofs):
-            glob = self._global(dofs)
-            for rows, K in zip(glob, tangent, strict=True):
-                idx = rows.astype(PETSc.IntType)
-                A.setValues(idx, idx, -K, addv=PETSc.InsertMode.ADD_VALUES)
+        if len(dofs):  # one call for all the nodes' 2×2 blocks (row i: rows[i] × rows[i])
+            glob = self._global(dofs).astype(PETSc.IntType)
+            A.setValuesRCV(glob, glob, -tangent, addv=PETSc.InsertMode.ADD_VALUES)
         coupling = self._coupling
         if coupling is not None and len(coupling[0]):
             rows, cols, K = coupling
@@ -482,9 +480,8 @@ class MechanicsStep:
             free = ~self._constrained[rows - r0]  # a Dirichlet row keeps its identity
             K = K * free[:, :, None]
             A.setOption(PETSc.Mat.Option.NEW_NONZERO_ALLOCATION_ERR, False)
-            for r, c, k in zip(rows.astype(PETSc.IntType), cols.astype(PETSc.IntType), K,
-                               strict=True):  # fmt: skip
-                A.setValues(r, c, -k, addv=PETSc.InsertMode.ADD_VALUES)
+            A.setValuesRCV(rows.astype(PETSc.IntType), cols.astype(PETSc.IntType), -K,
+                           addv=PETSc.InsertMode.ADD_VALUES)  # fmt: skip
         A.assemble()
 
     def _converged(self, snes: Any, it: int, norms: tuple[float, float, float]) -> int:

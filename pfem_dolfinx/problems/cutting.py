@@ -273,7 +273,8 @@ class Cutting(PfemProblem):
         bodies: dict[str, Any] = {"tool": self.contact}
         if self.self_contact is not None:
             bodies["self"] = self.self_contact
-        found = solve_contact(mesh, bodies, bcs, t, dt, to_workpiece=self.to_workpiece)
+        found = solve_contact(mesh, bodies, bcs, t, dt, to_workpiece=self.to_workpiece,
+                              predicted=self.predictor == "velocity")  # fmt: skip
         if self.self_contact is not None and mesh.heat is not None:
             # heat across the closed self-contacts, from the temperatures of the step's start
             T = mesh.heat.T_n.x.array[mesh.block_to_T[found.blocks]]

@@ -27,6 +27,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from pfem_dolfinx.analysis.runner import default_threads
 from pfem_dolfinx.errors import InputError
 
 __all__ = ["EXECUTORS", "run_jobs", "run_one"]
@@ -95,10 +96,12 @@ def run_jobs(
     if executor not in EXECUTORS:
         raise InputError(f"--executor: expected one of {', '.join(EXECUTORS)}, got {executor!r}")
     pending = [j for j in jobs if force or not _done(out / j[1])]
+    # the cores of this machine shared among the runs side by side; one each on MPI workers
+    threads = 1 if executor == "mpi" else default_threads(max(1, parallel))
     commands = []
     for scene, name, overrides in pending:
         cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", str(scene)]
-        cmd += ["--out", str(out / name), "--set", "output.fields=false"]
+        cmd += ["--out", str(out / name), "--threads", str(threads), "--set", "output.fields=false"]
         for o in overrides:
             cmd += ["--set", o]
         commands.append(cmd)

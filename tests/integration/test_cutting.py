@@ -355,11 +355,17 @@ def test_parallel_cut_follows_the_serial_one():
     The two differ only by the order of floating-point sums (assembly, MUMPS): measured ≤ 1e-10
     over 30 steps and 30 remeshes (docs/parallel.md). Before the scaled point search of the cell
     transfer, a centroid near an old edge could take a different old cell on 2 ranks and the
-    runs parted by 3e-4 after a few remeshes."""
+    runs parted by 3e-4 after a few remeshes.
+
+    Newton runs to a residual guard of 1e-8 here, not the default 1e-3: the first contact step
+    takes 14–18 backtracking iterations, and at 1e-3 a roundoff difference can stop the two
+    runs at different iterates of the same solution (5e-7 of the force scale, docs/parallel.md)
+    — the Newton tolerance, not a parallel error, which this test is about."""
     import tempfile
 
     comm = MPI.COMM_WORLD
-    scene = config.load(DEMO, ["cut.length_m=0.06e-3", "output.fields=false", "output.png=false"])
+    scene = config.load(DEMO, ["cut.length_m=0.06e-3", "output.fields=false", "output.png=false",
+                               "solver.residual_guard=1e-8"])  # fmt: skip
     shared = Path(comm.bcast(tempfile.mkdtemp() if comm.rank == 0 else None, root=0))
     assert run_scene(scene, shared / "parallel", comm=comm) == 0
     mine = Path(tempfile.mkdtemp())

@@ -1,16 +1,19 @@
-"""The package redesign changes no result: force histories equal to those recorded before it.
+"""No unintended change of results: force histories equal to the recorded ones.
 
 Three short runs cover every path of the code — a cut (heat, conducting tool, contact with
 friction, remeshing every step), an upsetting with penalty platens and heat, and Cook's membrane
 (fixed mesh, mixed u–p) — and their forces.csv histories are compared column by column with
-the recordings in ``tests/data/regression/`` (written by the code of commit acf85fc, before the
-move into subpackages), relative to the largest value of each column: 1e-10 for the history
-(time, travel, Δt, forces and their parts), 1e-8 for the diagnostics, exact for the particle and
-iteration counts. Serial runs compare with the
-serial recording, ``mpiexec -n 2`` runs with the 2-rank one (the two differ by roundoff in
-the order of sums).
+the recordings in ``tests/data/regression/``, relative to the largest value of each column:
+1e-10 for the history (time, travel, Δt, forces and their parts), 1e-8 for the diagnostics,
+exact for the particle and iteration counts. Serial runs compare with the serial recording,
+``mpiexec -n 2`` runs with the 2-rank one (the two differ by roundoff in the order of sums).
 
-Set ``PFEM_RECORD_REGRESSION=1`` to write the recordings instead (once, before a refactoring).
+The recordings were first written before the package redesign (commit acf85fc), which changed
+no result; they are written again only for a deliberate change of results, named in
+docs/validation.md ("History") with its effect on the validated forces: last, the Newton-cost
+change (the contact-aware first iterate and the residual guard 1e-3, docs/model.md §5.5–5.6).
+
+Set ``PFEM_RECORD_REGRESSION=1`` to write the recordings instead.
 """
 
 import os
@@ -80,12 +83,6 @@ def test_force_history_equals_the_recording(name):
     assert rows.shape == ref.shape
     force_scale = float(np.max(np.abs([ref["Fc_N"], ref["Ff_N"]])))
     for key in ref.dtype.names:
-        if key == "particles" and name == "cutting":
-            # the one convention the redesign changed: a row counts the particles of the mesh
-            # that carried its step, as upsetting always did; the cut recorded those of the
-            # mesh after the step's remesh, i.e. the next row's
-            np.testing.assert_array_equal(rows[key][1:], ref[key][:-1], err_msg=key)
-            continue
         if key in COUNTS:
             np.testing.assert_array_equal(rows[key], ref[key], err_msg=key)
             continue

@@ -166,6 +166,13 @@ def test_cli_run_rejects_before_computing(tmp_path):
     assert not out.exists(), "nothing may be written for a scene that fails validation"
 
 
+def test_cli_run_rejects_zero_threads(tmp_path):
+    out = tmp_path / "out"
+    proc = pfem("run", str(COOK), "--out", str(out), "--threads", "0")
+    assert_one_line_error(proc, "--threads", ">= 1")
+    assert not out.exists()
+
+
 def test_cli_unknown_option_exit_2():
     proc = pfem("check", str(COOK), "--frobnicate")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr

@@ -20,7 +20,7 @@ from dolfinx import fem, mesh
 from mpi4py import MPI
 
 from pfem_dolfinx import materials
-from pfem_dolfinx.contact.bodies import Platen
+from pfem_dolfinx.contact.bodies import CuttingTool, Platen, ToolGeometry
 from pfem_dolfinx.contact.penalty import ContactParameters, NodalContact
 from pfem_dolfinx.physics.mechanics import MechanicsStep
 
@@ -69,6 +69,38 @@ def test_tangent_matches_central_differences(smoothing, slip_length, overclosure
     far &= np.abs(np.abs(res.gap) - smoothing) > 1e-11  # and from the end of the smoothing
     scale = np.abs(res.tangent[far]).max()
     np.testing.assert_allclose(fd[far], res.tangent[far], atol=1e-6 * scale)
+
+
+def test_first_iterate_slides_along_the_tool():
+    """The contact-aware first iterate (NodalContact.predict) on the rounded cutting edge: a
+    node in contact at the start keeps its gap at the end of the predicted move, although the
+    straight-line move of the predictor leaves the arc along its chord (off), goes deeper or
+    lifts off; the shift is along the normal only (the tangential move is the predictor's).
+    Nodes outside at the start keep their move, also one the predictor puts into the tool."""
+    tool = CuttingTool(ToolGeometry(edge_radius_m=30e-6), velocity=(-3.0, 0.0))
+    contact = NodalContact(tool, ContactParameters(1e17, friction=0.5))
+    dt = 1e-6
+    phi = np.radians([200.0, 230.0, 250.0, 240.0, 240.0])
+    rho = 30e-6 + np.array([-1e-8, -2e-8, -1e-8, 1e-6, 3e-6])  # three in contact, two outside
+    x_n = tool.edge_centre + rho[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+    along = np.column_stack([-np.sin(phi), np.cos(phi)])  # tangent of the arc
+    radial = np.column_stack([np.cos(phi), np.sin(phi)])
+    tool_move = tool.velocity * dt  # 3 µm
+    du = tool_move + 2e-6 * along  # a 2 µm chord of the 30 µm arc: 67 nm off the arc
+    du[1] -= 0.2e-6 * radial[1]  # pushed deeper by the predictor
+    du[2] += 0.5e-6 * radial[2]  # lifted further off
+    du[3] -= 2e-6 * radial[3]  # moved 1 µm into the tool from outside
+    du[4] = 0.0  # the tool comes to it
+    g_start, _ = tool.signed_distance(x_n, 0.0)
+    g_plain, _ = tool.signed_distance(x_n + du, dt)
+    out = contact.predict(x_n, du, 0.0, dt)
+    g_out, nrm = tool.signed_distance(x_n + out, dt)
+    np.testing.assert_allclose(g_out[:3], g_start[:3], atol=1e-12)  # slides at its depth
+    assert g_plain[0] > 5e-8 and g_plain[1] < g_start[1] - 1e-7 and g_plain[2] > 5e-7
+    np.testing.assert_array_equal(out[3:], du[3:])  # outside at the start: left to Newton
+    shift = out - du
+    np.testing.assert_allclose(np.abs(np.einsum("ni,ni->n", shift, nrm)),
+                               np.linalg.norm(shift, axis=1), rtol=1e-9, atol=1e-15)  # fmt: skip
 
 
 def test_overclosed_node_is_pushed_out_one_removal_step_at_a_time():

@@ -6,6 +6,7 @@ References are computed here, independently of the kernels, with 3×3 NumPy matr
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 import pytest
 
@@ -232,3 +233,30 @@ def test_newton_with_tangent_converges_quadratically():
         np.log(errs[k + 1]) / np.log(errs[k]) for k in range(len(errs) - 1) if errs[k + 1] > 1e-13
     ]
     assert rates and min(rates) > 1.8, (errs, rates)
+
+
+@pytest.mark.parametrize("name", ["dislocation-density", "johnson-cook"])
+def test_threads_do_not_change_the_update(name):
+    """The loop over points runs on materials.set_threads threads (numba prange); each point
+    is updated alone, so 1 and 2 threads give the same bits — stress, internal variables and
+    tangent."""
+    model = materials.create(name)
+    rng = np.random.default_rng(5)
+    n = 997  # not a multiple of the thread count
+    state = model.initial_state((n,), T0_K=293.15)
+    f = np.eye(2)[None] + 3e-3 * rng.standard_normal((n, 2, 2))
+    T = 293.15 + 700.0 * rng.random(n)
+    out = []
+    before = numba.get_num_threads()
+    try:
+        for k in (1, 2):
+            materials.set_threads(k)
+            new, D = model.update(f, state, 1e-7, T, T)
+            out.append((new, D))
+    finally:
+        materials.set_threads(before)
+    (a, Da), (b, Db) = out
+    for field in ("tau_dev", "eps_p", "rho_i", "c_v", "eps_p_rate"):
+        np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
+    np.testing.assert_array_equal(Da, Db)
+    assert np.count_nonzero(a.eps_p) > n // 10  # plastic points among them, not only elastic
