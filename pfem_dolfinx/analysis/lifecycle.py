@@ -32,9 +32,13 @@ that stops early writes a partial summary with the means and maxima up to the st
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import logging
 import math
+import signal
+import threading
+from collections.abc import Iterator
 from typing import Any
 
 import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
@@ -224,6 +228,40 @@ class PfemProblem:
         return f"{self.scene.case.kind}: {particles} particles"
 
 
+class _Interrupt:
+    """Ctrl-C (SIGINT) during a march: the step under way finishes, then every rank stops and
+    the run ends as interrupted with its rows, fields, checkpoints and partial summary. A
+    SIGINT raised inside a PETSc callback would come back as a PETSc error and lose the
+    summary; a second Ctrl-C still stops at once."""
+
+    def __init__(self, comm: MPI.Comm) -> None:
+        self.comm = comm
+        self.requested = False  # on this rank
+        self.stopped = False  # by any rank's request, collectively
+
+    def _handler(self, signum: int, frame: Any) -> None:
+        if self.requested:
+            raise KeyboardInterrupt
+        self.requested = True
+        log.warning("interrupted: the run stops after this step (Ctrl-C again: at once)")
+
+    @contextlib.contextmanager
+    def installed(self) -> Iterator[None]:
+        """The handler for the march (signals are the main thread's only)."""
+        main = threading.current_thread() is threading.main_thread()
+        previous = signal.signal(signal.SIGINT, self._handler) if main else None
+        try:
+            yield
+        finally:
+            if main:
+                signal.signal(signal.SIGINT, previous)
+
+    def stop(self) -> bool:
+        """Whether any rank was interrupted (one reduction per step)."""
+        self.stopped = bool(self.comm.allreduce(self.requested, op=MPI.LOR))
+        return self.stopped
+
+
 class PfemAnalysis:
     """The time march of one PFEM problem into one output folder.
 
@@ -333,32 +371,38 @@ class PfemAnalysis:
         bar = Progress(end_time)
         failure: RunFailed | None = None
         stats = None
+        interrupt = _Interrupt(self.comm)
         try:
-            stats = march(
-                end_time=end_time,
-                dt=dt0,
-                dt_max=dt_max,
-                attempt=self._attempt,
-                restore=self._restore,
-                accept=self._accept,
-                max_cutbacks=scene.time.max_cutbacks,
-                growth=scene.time.growth,
-                easy_iterations=EASY_ITERATIONS,
-                progress=bar.update,
-                start_time=t0,
-                start_step=step0,
-                dt_limit=lambda: min(dt_max, run.dt_limit) if problem.limit_motion else dt_max,
-                after_step=self._after_step,
-                stop=lambda: run.stop,
-                dt_min=DT_MIN_FRACTION * dt_max,
-            )
+            with interrupt.installed():
+                stats = march(
+                    end_time=end_time,
+                    dt=dt0,
+                    dt_max=dt_max,
+                    attempt=self._attempt,
+                    restore=self._restore,
+                    accept=self._accept,
+                    max_cutbacks=scene.time.max_cutbacks,
+                    growth=scene.time.growth,
+                    easy_iterations=EASY_ITERATIONS,
+                    progress=bar.update,
+                    start_time=t0,
+                    start_step=step0,
+                    dt_limit=lambda: min(dt_max, run.dt_limit) if problem.limit_motion else dt_max,
+                    after_step=self._after_step,
+                    stop=lambda: run.stop or interrupt.stop(),
+                    dt_min=DT_MIN_FRACTION * dt_max,
+                )
         except RunFailed as err:
             failure = err
         finally:
             bar.close()
             if self.writer is not None:
                 self.writer.close()
-        return self._finalize(run, stats, failure)
+        summary = self._finalize(run, stats, failure)
+        if interrupt.stopped:  # the partial summary stays; the runner reports "interrupted"
+            self.output.update_summary(summary)
+            raise KeyboardInterrupt
+        return summary
 
     def _attempt(self, t: float, dt: float) -> StepResult:
         problem, run, timers = self.problem, self.run_state, self.timers

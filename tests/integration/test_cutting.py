@@ -376,3 +376,39 @@ def test_parallel_cut_follows_the_serial_one():
     scale = np.abs(ser["Fc_N"]).max()
     np.testing.assert_allclose(par["Fc_N"], ser["Fc_N"], rtol=1e-6, atol=1e-9 * scale)
     np.testing.assert_allclose(par["Ff_N"], ser["Ff_N"], rtol=1e-6, atol=1e-9 * scale)
+
+
+@pytest.mark.serial
+def test_ctrl_c_stops_after_the_step_and_keeps_the_partial_summary(tmp_path):
+    """SIGINT to a running cut (what Ctrl-C sends): the step under way finishes, the run exits
+    130 with status "interrupted", and summary.json holds the forces and field maxima of the
+    rows written (a SIGINT that reached a PETSc callback used to end the run as "failed" with
+    a summary of nulls)."""
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    out = tmp_path / "cut"
+    cmd = [sys.executable, "-m", "pfem_dolfinx.cli", "run", str(DEMO), "--out", str(out),
+           "--set", "cut.length_m=1.0e-3", "--set", "output.fields=false",
+           "--set", "output.png=false"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, cwd=ROOT)
+    forces = out / "forces.csv"
+    deadline = time.monotonic() + 300.0
+    while time.monotonic() < deadline and proc.poll() is None:
+        if forces.is_file() and len(forces.read_text().splitlines()) > 12:
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, "the cut ended before it could be interrupted"
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err.decode()[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted"
+    rows = np.genfromtxt(forces, delimiter=",", names=True)
+    assert summary["steps"] == len(rows) > 11
+    assert summary["tool_travel_m"] == pytest.approx(rows["tool_travel_m"][-1], rel=1e-12)
+    assert summary["tool_travel_m"] < 0.5e-3  # stopped long before the end
+    assert math.isfinite(summary["Fc_final_N"]) and summary["Fc_final_N"] > 0.0
+    assert summary["max_temperature_C"] > 20.0
