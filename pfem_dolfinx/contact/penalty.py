@@ -125,21 +125,24 @@ class NodalContact:
     def __init__(self, body: RigidBody, params: ContactParameters) -> None:
         self.body = body
         self.params = params
-        self._kept: tuple[Array, float, Array] | None = None  # (x_n, t_n, depth) of the step
+        # (x_n, t_n, gap at the start, kept depth) of the step: see _start
+        self._start_of_step: tuple[Array, float, Array, Array] | None = None
 
-    def _kept_depth(self, x_n: Array, t_n: float) -> Array:
-        """The depth (≤ 0, m) each node may keep at the end of a step that starts at x_n, t_n:
-        for a node overclosed at the start, its starting depth less one removal step; 0
-        elsewhere. It depends on the start of the step only, so it is computed once per step
-        (for the array ``x_n`` the Newton iterations of a step share) and reused."""
-        if self._kept is not None and self._kept[0] is x_n and self._kept[1] == t_n:
-            return self._kept[2]
+    def _start(self, x_n: Array, t_n: float) -> tuple[Array, Array]:
+        """The gap of the nodes at the start of a step (x_n at t_n) and the depth (≤ 0, m) each
+        may keep at its end: for a node overclosed at the start, its starting depth less one
+        removal step; 0 elsewhere. Both depend on the start of the step only, so they are
+        computed once per step — for the array ``x_n`` that the first iterate and the Newton
+        iterations of a step share — and reused (t_n to roundoff: t_{n+1} − Δt)."""
+        c = self._start_of_step
+        if c is not None and c[0] is x_n and abs(c[1] - t_n) <= 1e-12 * abs(t_n):
+            return c[2], c[3]
         p = self.params
         g_start, _ = self.body.signed_distance(x_n, t_n)
         depth = np.where(g_start < -p.overclosure_tol_m,
                          np.minimum(g_start + p.overclosure_step_m, 0.0), 0.0)  # fmt: skip
-        self._kept = (x_n, t_n, depth)
-        return depth
+        self._start_of_step = (x_n, t_n, g_start, depth)
+        return g_start, depth
 
     def predict(self, x_n: Array, du: Array, t_n: float, dt: float) -> Array:
         """The first Newton iterate ``du`` (n, 2) of a step, made to respect the body: a node in
@@ -153,7 +156,7 @@ class NodalContact:
         to Newton: put on its surface alone, with their neighbours where the predictor left
         them, they strained their cells and cost more backtracking than they saved (measured in
         docs/model.md §5.5). The converged step does not depend on the first iterate."""
-        g_start, _ = self.body.signed_distance(x_n, t_n)
+        g_start, _ = self._start(x_n, t_n)
         touching = g_start < 0.0
         if not np.any(touching):
             return du
@@ -178,7 +181,7 @@ class NodalContact:
         x = x_n + du
         g, nrm = self.body.signed_distance(x, t_next)
         if p.overclosure_step_m > 0.0:
-            g = g - self._kept_depth(x_n, t_next - dt)
+            g = g - self._start(x_n, t_next - dt)[1]
         active = g < 0.0
         eps_a = p.penalty_Pa_per_m * length * active  # ε_N A on active nodes, 0 elsewhere
         pen = np.maximum(-g, 0.0)
