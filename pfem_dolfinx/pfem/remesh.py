@@ -51,6 +51,7 @@ from pfem_dolfinx.pfem.remesh_steps import (
     BoundaryRemover,
     RemeshError,
     RemeshParameters,
+    closing_notches,
     drop_orphans,
     insertion,
     interpolate_fields,
@@ -292,7 +293,9 @@ def remesh(
             base=None if base_size is None else np.asarray(base_size, dtype=np.float64),
         )
         h_node = nodal_target_size(cloud.n, old_cells, h_cell)
-        victims = select_crowded(cloud, h_node, prm, bremover)
+        victims = select_crowded(
+            cloud, h_node, prm, bremover, removed=closing_notches(cloud, prm, bremover)
+        )
         n_removed_boundary = int(np.count_nonzero(bremover.on_boundary[victims]))
         split_edges, mid = insertion(cloud, old_cells, h_node, victims, prm)
         if insert_ok is not None and len(mid):

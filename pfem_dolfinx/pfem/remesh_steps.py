@@ -56,6 +56,12 @@ class RemeshParameters:
         smooth_quality: Nodes of cells of quality below this value are smoothed.
         smooth_iterations: Number of Laplacian smoothing sweeps.
         sliver_angle_deg: A cell with a smaller minimum angle is a sliver.
+        notch_angle_deg: A notch of the free boundary narrower than this at its tip (the
+            boundary turning back on itself, its two sides one segment each from the tip) is
+            closed: the tip particle is removed and the chord between its neighbours joins the
+            two sides, which then belong to one body (the α-shape's merging of surfaces closer
+            than a fraction of the spacing; docs/pfem.md §3). Its sides are too close along the
+            boundary for self-contact, which skips pairs within a few segments of each other.
         sliver_passes: Largest number of remove-and-reconnect passes against slivers.
         protected_remove_factor: A protected particle closer than this times ``h`` to another
             one is removed all the same (two contact nodes that close resolve nothing the one
@@ -77,6 +83,7 @@ class RemeshParameters:
     sliver_angle_deg: float = 5.0
     sliver_passes: int = 3
     protected_remove_factor: float = 0.2
+    notch_angle_deg: float = 5.0
 
     def __post_init__(self) -> None:
         if self.mode not in ("cdt", "alpha"):
@@ -109,6 +116,19 @@ class BoundaryRemover:
         self.budget = params.boundary_area_budget * abs(area)
         self.used = used
 
+    def try_close(self, i: int) -> bool:
+        """Accept the removal of ``i``, the tip of a closing notch, within the area budget
+        (the notch's triangle joins the body), whether or not it is protected."""
+        a, c = int(self.prev[i]), int(self.next[i])
+        if self.locked[[a, i, c]].any() or a < 0 or c < 0 or a == c:
+            return False
+        da = float(triangle_area_abs(self.x[a], self.x[i], self.x[c]))
+        if self.used + da > self.budget:
+            return False
+        self.used += da
+        self.locked[[a, i, c]] = True
+        return True
+
     def try_remove(self, i: int, *, even_protected: bool = False) -> bool:
         """Accept the removal of boundary particle ``i`` if admissible, and book it."""
         a, c = int(self.prev[i]), int(self.next[i])
@@ -125,26 +145,55 @@ class BoundaryRemover:
         return True
 
 
+def closing_notches(
+    cloud: ParticleCloud, params: RemeshParameters, bremover: BoundaryRemover
+) -> npt.NDArray[np.int64]:
+    """Tips of the boundary's notches narrower than ``params.notch_angle_deg``, narrowest first,
+    as accepted by ``bremover`` (see :attr:`RemeshParameters.notch_angle_deg`).
+
+    At a boundary particle i with neighbours a (before) and c (after) on the counter-clockwise
+    boundary, a right turn is a reflex corner of the body; its exterior wedge is the angle
+    between the rays i→a and i→c, small when the boundary doubles back into a crack whose
+    faces are about to touch (seen on a ploughing cut, feed 22 µm on a 68 µm edge: a notch of
+    0.07° at the tip, whose faces crossed at any Δt).
+    """
+    i = np.flatnonzero(bremover.on_boundary)
+    a, c = bremover.prev[i], bremover.next[i]
+    ok = (a >= 0) & (c >= 0) & (a != c)
+    i, a, c = i[ok], a[ok], c[ok]
+    u, w = cloud.x[a] - cloud.x[i], cloud.x[c] - cloud.x[i]
+    cross = u[:, 0] * w[:, 1] - u[:, 1] * w[:, 0]
+    angle = np.degrees(np.arctan2(np.abs(cross), np.einsum("nk,nk->n", u, w)))
+    tips = (cross > 0.0) & (angle < params.notch_angle_deg)  # right turn: a reflex corner
+    order = np.argsort(angle[tips], kind="stable")
+    return np.array([k for k in i[tips][order] if bremover.try_close(int(k))], dtype=np.int64)
+
+
 def select_crowded(
     cloud: ParticleCloud,
     h_node: npt.NDArray[np.float64],
     params: RemeshParameters,
     bremover: BoundaryRemover,
+    *,
+    removed: npt.NDArray[np.int64] | None = None,
 ) -> npt.NDArray[np.int64]:
-    """Indices of particles to remove because a neighbour is too close (greedy, closest first)."""
+    """Indices of particles to remove because a neighbour is too close (greedy, closest first),
+    with ``removed`` (already chosen) among them."""
+    already = np.zeros(0, np.int64) if removed is None else np.asarray(removed, dtype=np.int64)
     finite = np.isfinite(h_node)
     if not np.any(finite):
-        return np.zeros(0, np.int64)
+        return already
     r = params.remove_factor * float(np.max(h_node[finite]))
     pairs = cKDTree(cloud.x).query_pairs(r, output_type="ndarray")
     if pairs.shape[0] == 0:
-        return np.zeros(0, np.int64)
+        return already
     d = np.linalg.norm(cloud.x[pairs[:, 0]] - cloud.x[pairs[:, 1]], axis=1)
     hp = np.minimum(h_node[pairs[:, 0]], h_node[pairs[:, 1]])
     close = d < params.remove_factor * hp
     pairs, d = pairs[close], d[close]
     order = np.argsort(d, kind="stable")
     removed = np.zeros(cloud.n, dtype=bool)
+    removed[already] = True
     keeper = np.zeros(cloud.n, dtype=bool)
     bnd = bremover.on_boundary
     prot = bremover.protected

@@ -108,3 +108,40 @@ def test_hole_stays_a_hole():
     r = remesh(cloud, cells, params=RemeshParameters(h0=0.05))
     assert r.stats.area_after == pytest.approx(0.84, abs=1e-13)
     assert r.stats.area_change_rel == pytest.approx(0.0, abs=1e-13)
+
+
+def _notched_square(tip_angle_deg: float, h: float = 0.05):
+    """The unit square with a V-notch from the middle of its top side, 0.3 deep."""
+    d = 0.3 * np.tan(np.radians(0.5 * tip_angle_deg))
+    poly = np.array([[0, 0], [1, 0], [1, 1], [0.5 + d, 1], [0.5, 0.7], [0.5 - d, 1], [0, 1]])
+    cloud, cells = mesh_polygon(poly, h=h)
+    tip = int(np.argmin(np.linalg.norm(cloud.x - [0.5, 0.7], axis=1)))
+    return cloud, cells, tip
+
+
+def test_a_notch_narrower_than_the_limit_is_closed_at_its_tip():
+    """The tip of a 2° notch is chosen, whatever its protection, with the area of its triangle
+    booked on the boundary budget (the chord between its neighbours joins the two faces); a
+    10° notch, twice the limit, is not. The remesh then leaves a simple boundary."""
+    from pfem_dolfinx.pfem.geometry import segment_crossings, triangle_area_abs
+    from pfem_dolfinx.pfem.remesh_steps import BoundaryRemover, closing_notches
+
+    prm = RemeshParameters(h0=0.05)
+    cloud, cells, tip = _notched_square(2.0)
+    cloud.protected = cloud.ids[[tip]]
+    seg = cloud.boundary_index()
+    a = int(seg[seg[:, 1] == tip, 0][0])
+    c = int(seg[seg[:, 0] == tip, 1][0])
+    wedge = float(triangle_area_abs(cloud.x[a], cloud.x[tip], cloud.x[c]))
+    area = polygon_area(cloud.x, seg)
+    bremover = BoundaryRemover(cloud, prm, area)
+    np.testing.assert_array_equal(closing_notches(cloud, prm, bremover), [tip])
+    assert bremover.used == pytest.approx(wedge, rel=1e-12)
+    r = remesh(cloud, cells, params=prm)
+    assert cloud.ids[tip] in r.removed
+    assert segment_crossings(r.cloud.x, r.cloud.boundary_index()) == 0
+    assert abs(r.stats.area_change_rel) <= prm.boundary_area_budget
+
+    cloud, cells, tip = _notched_square(10.0)
+    bremover = BoundaryRemover(cloud, prm, area)
+    assert closing_notches(cloud, prm, bremover).size == 0
