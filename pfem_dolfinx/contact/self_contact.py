@@ -53,6 +53,7 @@ evaluates the contact of the whole boundary; each keeps the values of its own bo
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
@@ -207,14 +208,11 @@ class SelfContact:
         watch = max(self.WATCH * self.layer, float(L.max()))  # pairs whose approach counts
         reach = 0.5 * float(L.max()) + watch
         cand = cKDTree(mid).query_ball_point(X[nodes], r=reach)
-        pi, pj = [], []
-        for k, js in zip(nodes, cand, strict=True):
-            for j in js:
-                pi.append(k)
-                pj.append(j)
-        if not pi:
+        counts = np.fromiter(map(len, cand), dtype=np.int64, count=len(cand))
+        if counts.sum() == 0:
             return force, tangent, power, gap, empty
-        i, j = np.array(pi), np.array(pj)
+        i = np.repeat(nodes, counts)
+        j = np.fromiter(itertools.chain.from_iterable(cand), dtype=np.int64, count=counts.sum())
         near = self._near[i]
         keep = ~(np.any(near == a[j][:, None], axis=1) | np.any(near == b[j][:, None], axis=1))
         i, j = i[keep], j[keep]

@@ -18,8 +18,9 @@ Note that petsc4py does not read ``sys.argv`` unless initialised with it
 ``PETSC_OPTIONS`` environment variable always works.
 """
 
+import contextlib
 import logging
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -166,24 +167,40 @@ class SnesSolver:
             jit_options=jit_options,
         )
         self.options = {**DEFAULT_OPTIONS, **(options or {})}
-        self._set_from_options(self.options)
+        self._set_from_options()
 
-    def _set_from_options(self, options: Mapping[str, Any]) -> None:
-        """Insert options not already set globally, call setFromOptions, remove the insertions."""
+    @contextlib.contextmanager
+    def _options_inserted(self) -> Iterator[None]:
+        """The options not already set globally, in PETSc's database for the duration.
+
+        Some options are read only when the solver first works: MUMPS reads its
+        ``mat_mumps_*`` controls when it factorizes (its analysis at the first solve), not at
+        ``setFromOptions``; so they are inserted around every solve as well, and removed after,
+        so that nothing of one solver's options is left for the next with the same prefix.
+        """
         db = PETSc.Options()
         inserted = []
-        for key, value in options.items():
+        for key, value in self.options.items():
             name = f"{self._prefix}{key}"
             if db.hasName(name):
-                logger.debug("global option -%s overrides scene/default value %r", name, value)
                 continue
             db.setValue(name, _option_string(value))
             inserted.append(name)
         try:
-            self.snes.setFromOptions()
+            yield
         finally:
             for name in inserted:
                 db.delValue(name)
+
+    def _set_from_options(self) -> None:
+        """Insert options not already set globally, call setFromOptions, remove the insertions."""
+        db = PETSc.Options()
+        for key, value in self.options.items():
+            if db.hasName(f"{self._prefix}{key}"):
+                logger.debug("global option -%s%s overrides scene/default value %r",
+                             self._prefix, key, value)  # fmt: skip
+        with self._options_inserted():
+            self.snes.setFromOptions()
 
     @property
     def prefix(self) -> str:
@@ -224,7 +241,8 @@ class SnesSolver:
         Raises:
             ConvergenceError: If SNES does not report convergence.
         """
-        self._problem.solve()
+        with self._options_inserted():
+            self._problem.solve()
         snes = self.snes
         reason = int(snes.getConvergedReason())
         info = SolveInfo(

@@ -289,6 +289,7 @@ class MechanicsStep:
         self._area = self._bind("area", [])
         self._mass = self._bind("mass", [])
         self._options = petsc_options
+        self._jinv_cache: tuple[np.ndarray, np.ndarray] | None = None
         self.solver: SnesSolver | None = None
         self._bcs: list[fem.DirichletBC] = []
         self.nodal_load: NodalLoad | None = None
@@ -349,11 +350,21 @@ class MechanicsStep:
 
     def cell_gradients(self) -> np.ndarray:
         """∇Δu per cell (constant on P1 triangles), from nodes and nodal values: (n, 2, 2)."""
-        X = self.domain.geometry.x[self._cell_nodes][:, :, :2]
         du = self.w.x.array[self.v_map].reshape(-1, 2)[self._cell_v]
-        Jm = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=2)  # columns x1-x0, x2-x0
         G = np.stack([du[:, 1] - du[:, 0], du[:, 2] - du[:, 0]], axis=2)
-        return G @ inverse_2x2(Jm)
+        return G @ self._inverse_jacobians()
+
+    def _inverse_jacobians(self) -> np.ndarray:
+        """Inverse of each cell's map from the reference triangle, (n, 2, 2): computed again only
+        when the geometry has changed since the last call (one step's Newton iterations share
+        it; the geometry also moves for the end-of-step heat solve and the transfer's scaling)."""
+        x = self.domain.geometry.x
+        cached = self._jinv_cache
+        if cached is None or not np.array_equal(cached[0], x):
+            X = x[self._cell_nodes][:, :, :2]
+            Jm = np.stack([X[:, 1] - X[:, 0], X[:, 2] - X[:, 0]], axis=2)  # x1-x0, x2-x0
+            cached = self._jinv_cache = (x.copy(), inverse_2x2(Jm))
+        return cached[1]
 
     def cell_mean_p_n(self) -> np.ndarray:
         """p_n at the cell centroids (the mean of the three nodal values of P1)."""
