@@ -108,10 +108,6 @@ class MeshContext:
             petsc_options={
                 "snes_max_it": settings.max_iterations,
                 "snes_linesearch_type": "bt",  # backtracks from inadmissible (NaN) iterates
-                # MUMPS with the approximate minimum degree ordering: its analysis, done once
-                # per solve (a new mesh every step), takes 5 ms on test 2 against the
-                # automatic choice's 20 ms; the numeric factorization is as fast (docs/parallel.md)
-                "mat_mumps_icntl_7": 0,
                 **settings.petsc_mechanics,
             },
             e_u=settings.e_u,

@@ -4,8 +4,7 @@
 :func:`pfem_dolfinx.forms.heat_backward_euler` with an optional volumetric source (a DG0 Function,
 W/m³, e.g. 0.9 × plastic power) and a uniform outward flux on tagged boundary facets, and its SNES
 (prefix ``pfem_heat_``). The problem is linear in T for constant k and ρc, so the default is one
-linear solve per step (``snes_type = ksponly``, conjugate gradients: :data:`HEAT_SOLVER_OPTIONS`);
-the scene can ask for Newton or a direct solve instead.
+MUMPS solve per step (``snes_type = ksponly``); the scene can ask for Newton instead.
 
 The forms are compiled once per run (:class:`HeatForms`, ``fem.compile_form``) and bound to each
 mesh with ``fem.create_form``, so a remesh compiles nothing. The heat step is built only when a
@@ -33,27 +32,10 @@ from pfem_dolfinx.fe.forms import compile_forms, forms_on_mesh
 from pfem_dolfinx.fe.snes import HEAT_PREFIX, SnesSolver
 from pfem_dolfinx.forms import boundary_heat_input, heat_backward_euler, lumped_robin
 
-__all__ = ["FLUX_TAG", "HEAT_SOLVER_OPTIONS", "HeatForms", "HeatStep"]
+__all__ = ["FLUX_TAG", "HeatForms", "HeatStep"]
 
 FLUX_TAG = 1
 """Facet tag of the boundary part that carries the prescribed flux."""
-
-
-HEAT_SOLVER_OPTIONS: Mapping[str, Any] = {
-    "snes_type": "ksponly",
-    "ksp_type": "cg",
-    "ksp_norm_type": "unpreconditioned",
-    "ksp_rtol": 1e-12,
-    "ksp_atol": 0.0,
-    "ksp_max_it": 2000,
-    "pc_type": "bjacobi",
-    "sub_pc_type": "icc",
-}
-"""The heat solve's defaults: one linear solve per step, conjugate gradients preconditioned by
-incomplete Cholesky (per rank). The matrix (lumped ρc/Δt, conduction, lumped Robin
-conductance) is symmetric positive definite, and at a cut's Δt the capacity term dominates:
-a few iterations. The residual left, ≤ 1e-12 of the right-hand side, is what the energy
-ledger may miss (docs/thermal.md). A scene can ask for MUMPS back (``pc_type = "lu"``)."""
 
 
 class HeatForms:
@@ -221,7 +203,7 @@ class HeatStep:
 
         F = bind("F", [self.space], subdomains)
         J = bind("J", [self.space, self.space], subdomains)
-        options = {**HEAT_SOLVER_OPTIONS, **(petsc_options or {})}
+        options = {"snes_type": "ksponly", **(petsc_options or {})}
         self.solver = SnesSolver(F, self.T, prefix=HEAT_PREFIX, options=options, J=J)
         self._enthalpy = bind("enthalpy", [], {})
         tdim = domain.topology.dim
