@@ -82,6 +82,24 @@ def test_scene_options_override_defaults_and_global_options_override_both():
 
 
 @pytest.mark.mpi
+def test_scene_options_read_by_mumps_at_its_analysis_reach_it():
+    """MUMPS reads its controls when it first factorizes, not at setFromOptions: the scene's
+    ``mat_mumps_*`` options must be in the database during the solve (they were dropped before
+    it, so an ordering asked for by a scene was silently the automatic one), and out of it
+    after, for the next solver with the same prefix."""
+    T, F, bc = _problem()
+    solver = SnesSolver(
+        F, T, prefix=MECHANICS_PREFIX, bcs=[bc],
+        options={"mat_mumps_icntl_7": 0, "mat_mumps_icntl_14": 35},
+    )  # fmt: skip
+    solver.solve()
+    factor = solver.snes.getKSP().getPC().getFactorMatrix()
+    assert factor.getMumpsIcntl(7) == 0  # AMD; the automatic choice reports 7
+    assert factor.getMumpsIcntl(14) == 35  # the default is 20 (serial) / 35 (parallel)
+    assert not PETSc.Options().hasName(f"{MECHANICS_PREFIX}mat_mumps_icntl_7")
+
+
+@pytest.mark.mpi
 def test_divergence_raises_with_reason():
     T, F, bc = _problem(rhs=50.0)
     solver = SnesSolver(F, T, prefix="pfem_test_", bcs=[bc], options={"snes_max_it": 1})
