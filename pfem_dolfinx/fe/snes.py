@@ -170,8 +170,9 @@ class SnesSolver:
         self._set_from_options()
 
     @contextlib.contextmanager
-    def _options_inserted(self) -> Iterator[None]:
-        """The options not already set globally, in PETSc's database for the duration.
+    def _options_inserted(self, *, report: bool = False) -> Iterator[None]:
+        """The options not already set globally, in PETSc's database for the duration
+        (``report``: log each one a global option overrides).
 
         Some options are read only when the solver first works: MUMPS reads its
         ``mat_mumps_*`` controls when it factorizes (its analysis at the first solve), not at
@@ -183,6 +184,8 @@ class SnesSolver:
         for key, value in self.options.items():
             name = f"{self._prefix}{key}"
             if db.hasName(name):
+                if report:
+                    logger.debug("global option -%s overrides scene/default value %r", name, value)
                 continue
             db.setValue(name, _option_string(value))
             inserted.append(name)
@@ -194,12 +197,7 @@ class SnesSolver:
 
     def _set_from_options(self) -> None:
         """Insert options not already set globally, call setFromOptions, remove the insertions."""
-        db = PETSc.Options()
-        for key, value in self.options.items():
-            if db.hasName(f"{self._prefix}{key}"):
-                logger.debug("global option -%s%s overrides scene/default value %r",
-                             self._prefix, key, value)  # fmt: skip
-        with self._options_inserted():
+        with self._options_inserted(report=True):
             self.snes.setFromOptions()
 
     @property

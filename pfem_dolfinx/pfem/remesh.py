@@ -294,7 +294,7 @@ def remesh(
         )
         h_node = nodal_target_size(cloud.n, old_cells, h_cell)
         victims = select_crowded(
-            cloud, h_node, prm, bremover, removed=closing_notches(cloud, prm, bremover)
+            cloud, h_node, prm, bremover, chosen=closing_notches(cloud, prm, bremover)
         )
         n_removed_boundary = int(np.count_nonzero(bremover.on_boundary[victims]))
         split_edges, mid = insertion(cloud, old_cells, h_node, victims, prm)

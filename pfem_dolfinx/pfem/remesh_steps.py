@@ -120,14 +120,9 @@ class BoundaryRemover:
         """Accept the removal of ``i``, the tip of a closing notch, within the area budget
         (the notch's triangle joins the body), whether or not it is protected."""
         a, c = int(self.prev[i]), int(self.next[i])
-        if self.locked[[a, i, c]].any() or a < 0 or c < 0 or a == c:
+        if a < 0 or c < 0 or a == c or self.locked[[a, i, c]].any():
             return False
-        da = float(triangle_area_abs(self.x[a], self.x[i], self.x[c]))
-        if self.used + da > self.budget:
-            return False
-        self.used += da
-        self.locked[[a, i, c]] = True
-        return True
+        return self._book(a, i, c, collinear=False)
 
     def try_remove(self, i: int, *, even_protected: bool = False) -> bool:
         """Accept the removal of boundary particle ``i`` if admissible, and book it."""
@@ -135,9 +130,16 @@ class BoundaryRemover:
         held = self.protected[i] and not even_protected
         if self.locked[i] or held or a < 0 or c < 0 or a == c:
             return False
-        xa, xb, xc = self.x[a], self.x[i], self.x[c]
-        da = float(triangle_area_abs(xa, xb, xc))
-        if da > self.tol * float(np.sum((xc - xa) ** 2)) or self.used + da > self.budget:
+        return self._book(a, i, c, collinear=True)
+
+    def _book(self, a: int, i: int, c: int, *, collinear: bool) -> bool:
+        """Book the area of the triangle (a, i, c) that the removal of ``i`` changes, if the
+        budget holds it (and, with ``collinear``, the boundary is nearly straight there)."""
+        xa, xc = self.x[a], self.x[c]
+        da = float(triangle_area_abs(xa, self.x[i], xc))
+        if collinear and da > self.tol * float(np.sum((xc - xa) ** 2)):
+            return False
+        if self.used + da > self.budget:
             return False
         self.used += da
         # neighbours keep their place in this pass, so each check sees the true boundary
@@ -175,11 +177,11 @@ def select_crowded(
     params: RemeshParameters,
     bremover: BoundaryRemover,
     *,
-    removed: npt.NDArray[np.int64] | None = None,
+    chosen: npt.NDArray[np.int64] | None = None,
 ) -> npt.NDArray[np.int64]:
     """Indices of particles to remove because a neighbour is too close (greedy, closest first),
-    with ``removed`` (already chosen) among them."""
-    already = np.zeros(0, np.int64) if removed is None else np.asarray(removed, dtype=np.int64)
+    with ``chosen`` (already chosen for removal) among them."""
+    already = np.zeros(0, np.int64) if chosen is None else np.asarray(chosen, dtype=np.int64)
     finite = np.isfinite(h_node)
     if not np.any(finite):
         return already
