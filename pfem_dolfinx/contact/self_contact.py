@@ -8,7 +8,11 @@ A boundary node i *faces* a segment (a, b) when it lies on the segment's outer s
 projection falls inside the segment (within 5 % of its ends), its own outward normal opposes
 the segment's (n_i · n < 0) and the segment is more than ``hops`` boundary steps away from it
 along the boundary (its neighbours on the same surface never count). The gap is
-g = (x_i − p) · n with p the projection; the repulsion starts at g = δ, the contact layer (a
+g = (x_i − p) · n with p the projection and n the segment's normal; past an end of the segment
+(within the 5 %) p is the end vertex, g = |x_i − p| and n = (x_i − p)/g, the distance to the
+nearest point and its direction, continuous with the segment's at the end (a node under a
+convex corner of the other surface is pushed away from the corner, not along whichever of the
+corner's two segments is nearer). The repulsion starts at g = δ, the contact layer (a
 fixed length: ``contact.self_contact_layer`` × ``mesh.tip_size_m`` in a cut), so that two
 surfaces closing on each other stop about δ apart before the motion could fold the boundary,
 and grows with the smoothed penalty onset of :class:`~pfem_dolfinx.contact.penalty.NodalContact`:
@@ -225,7 +229,20 @@ class SelfContact:
         inside = (xi >= -self.XI_TOL) & (xi <= 1.0 + self.XI_TOL)
         facing = (np.einsum("nk,nk->n", node_n[i], n_out[j]) < 0.0) & inside
         ok = facing & (g < watch) & (g > -delta)
-        i, j, xi, g, delta = i[ok], j[ok], np.clip(xi[ok], 0.0, 1.0), g[ok], delta[ok]
+        i, j, xi, g, delta = i[ok], j[ok], xi[ok], g[ok], delta[ok]
+        # the nearest point of the segment: beyond an end it is the end vertex, and the gap is
+        # the distance to it along its own direction, which is the segment's normal at the end
+        # (continuous); with the line's gap and normal a node under a convex corner of the
+        # other surface took the normal of whichever of the corner's two segments was nearer,
+        # and flipped between them from one Newton iterate to the next (the long cut's crawl
+        # at 4.77 mm: docs/contact.md)
+        nrm = n_out[j]
+        beyond = ((xi < 0.0) | (xi > 1.0)) & (g > 0.0)
+        xi = np.clip(xi, 0.0, 1.0)
+        if beyond.any():
+            d = X[i[beyond]] - (X[a[j[beyond]]] + xi[beyond, None] * seg[j[beyond]])
+            g[beyond] = np.linalg.norm(d, axis=1)
+            nrm[beyond] = d / np.maximum(g[beyond], 1e-300)[:, None]
         if i.size and self.obstacle is not None:
             # a node the rigid body holds (within a layer of it) is not pressed by another
             # part of the workpiece as well: squeezed between the tool and a fold of the chip
@@ -236,7 +253,7 @@ class SelfContact:
             proj = X[a[j]] + xi[:, None] * seg[j]
             d_node, d_mid = np.split(self.obstacle(np.vstack([X[i], 0.5 * (X[i] + proj)]), t), 2)
             clear = (d_node >= delta) & (d_mid >= 0.0)
-            i, j, xi, g, delta = i[clear], j[clear], xi[clear], g[clear], delta[clear]
+            i, j, xi, g, delta, nrm = (v[clear] for v in (i, j, xi, g, delta, nrm))
         if i.size == 0:
             return force, tangent, power, gap, empty
         # one segment per node: the nearest
@@ -244,24 +261,23 @@ class SelfContact:
         first = np.ones(order.size, dtype=bool)
         first[1:] = i[order][1:] != i[order][:-1]
         sel = order[first]
-        i, j, xi, g, delta = i[sel], j[sel], xi[sel], g[sel], delta[sel]
+        i, j, xi, g, delta, nrm = (v[sel] for v in (i, j, xi, g, delta, nrm))
         np.minimum.at(gap, i, g)
         close = g < self.WATCH * delta
         self._close = np.unique(np.concatenate([i[close], a[j][close], b[j][close]]))
         # the approach of the watched pairs: the next step may close at most half of the gap
         w = np.stack([1.0 - xi, xi], axis=1)
         closing = -np.einsum(
-            "ni,ni->n", DU[i] - (w[:, :1] * DU[a[j]] + w[:, 1:] * DU[b[j]]), n_out[j]
+            "ni,ni->n", DU[i] - (w[:, :1] * DU[a[j]] + w[:, 1:] * DU[b[j]]), nrm
         ) / dt  # fmt: skip
         fast = closing > 0.0
         if fast.any():  # to the layer's edge in halves, then an onset width per step
             room = np.maximum(g[fast] - delta[fast], self._onset(delta[fast]))
             self.dt_limit = float(np.min(0.5 * room / closing[fast]))
         act = g < delta
-        i, j, xi, g, delta, w = i[act], j[act], xi[act], g[act], delta[act], w[act]
+        i, j, xi, g, delta, w, nrm = (v[act] for v in (i, j, xi, g, delta, w, nrm))
         if i.size == 0:
             return force, tangent, power, gap, empty
-        nrm = n_out[j]
         s = delta - g  # how far inside the layer
         eps_a = p.penalty_Pa_per_m * A[i]
         d = self._onset(delta)

@@ -283,3 +283,38 @@ def test_coupling_is_translation_free_and_matches_moving_the_segment(friction):
         rows = slice(2 * k, 2 * k + 2)
         analytic = J[rows, 2 * seg[0] + comp] + J[rows, 2 * seg[1] + comp]
         np.testing.assert_allclose(analytic, fd, rtol=1e-5, atol=1e-5 * np.abs(fd).max())
+
+
+def square_under_a_corner(shift, gap=0.02):
+    """Square A = [0, 1]² (shifted by ``shift`` along x) under a body B whose bottom is a
+    shallow V: two arms of slope ±0.2 (11.3°) meeting in a convex corner `gap` above the middle
+    of A's top, where A has a node."""
+    a_pts, a_edges = loop([(0, 0), (1, 0), (1, 1), (0, 1)])
+    a_pts = a_pts + [shift, 0.0]
+    y = 1.0 + gap
+    b_pts, b_edges = loop([(0.5, y), (1.5, y + 0.2), (1.5, 2.0), (-0.5, 2.0), (-0.5, y + 0.2)],
+                          offset=len(a_pts))  # fmt: skip
+    return np.vstack([a_pts, b_pts]), np.vstack([a_edges, b_edges]), len(a_pts)
+
+
+def test_a_node_under_a_convex_corner_is_pushed_continuously_along_its_nearest_point():
+    """A's node under B's corner (gap 0.02, arms' segments 0.1 long) projects past the ends of
+    both arms, within the tolerance:
+    the gap and the normal are those of its nearest point, the corner itself, so the force on A
+    is continuous as the node passes under the corner. Measured as the sideways force on A
+    (friction 0: only the arms' normals tilt it) for A 1e-4 left and right of the corner: with
+    each arm's line normal the node took the nearer arm's, tilted by ±11.3°, and the force
+    jumped by 2 sin(11.3°) of the node's normal force (0.39 of it); continuous, it changes by
+    2 · 1e-5/gap = 1e-3 of it (the tilt of the corner's direction). Under the corner itself the
+    node is pushed straight down (symmetry)."""
+    side = []
+    for shift in (-1e-5, 0.0, 1e-5):
+        pts, edges, n_a = square_under_a_corner(shift)
+        c = bound(pts, edges, PARAMS)
+        res = evaluate(c, pts, np.zeros_like(pts), tributary(pts, edges))
+        mid = np.flatnonzero(np.isclose(pts[:n_a, 0], 0.5 + shift) & np.isclose(pts[:n_a, 1], 1))
+        assert mid.size == 1 and res.active[mid[0]]
+        side.append((res.force[:n_a, 0].sum(), abs(res.force[mid[0], 1])))
+    (left, f_mid), (centre, _), (right, _) = side
+    assert abs(centre) <= 1e-9 * f_mid
+    assert abs(right - left) <= 0.01 * f_mid
