@@ -12,6 +12,10 @@ ledger (tool work − plastic − friction work = elastic energy left, ≥ 0 up 
 15 % of the tool's work (the elastic energy of a short cut's loaded wedge is a few % of it:
 σ_y²/2E over the deformed zone against σ_y ε_p over the same zone, ε_p ≈ 1–3).
 
+The long cut (``cases/cutting_long.toml``, 6 mm; ``slow``, about 8 minutes) finishes with its
+chip resting on the uncut surface ahead of the tool (self-contact), and the forces after the
+touch stay within the scatter of those before it (docs/contact.md, "Measured on the long cut").
+
 The nearly incompressible elastic block (ν = 0.4999, Cook's membrane) runs with PPP on and off:
 both give finite displacements; PPP is what removes the pressure checkerboard
 (tests/unit/forms/test_forms_stabilization.py measures that).
@@ -30,12 +34,14 @@ import pytest
 from mpi4py import MPI
 
 from pfem_dolfinx import config
+from pfem_dolfinx.analysis import measurements
 from pfem_dolfinx.analysis.runner import run_scene
 from pfem_dolfinx.errors import RunFailed
 from pfem_dolfinx.studies.stability import STABILITY_CASES, STABILITY_TRAVEL, random_draws
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "cases" / "cutting_demo.toml"
+LONG = ROOT / "cases" / "cutting_long.toml"
 COOK = ROOT / "cases" / "cook_membrane.toml"
 TRAVEL = STABILITY_TRAVEL
 CASES = STABILITY_CASES
@@ -113,6 +119,41 @@ def test_random_cut_finishes(draw, tmp_path):
 def test_random_campaign_cut_finishes(draw, tmp_path):
     scene = config.load(DEMO, draw.overrides)
     assert_finished(scene, tmp_path, run(scene, tmp_path))
+
+
+def stretch_statistics(travel, force, weights):
+    """Travel-weighted mean and 95 % half-width (batch means of the stretch's own correlation
+    length, as the summary's) of one force over one stretch of the history."""
+    corr = measurements.correlation_length(travel, force)
+    half, _ = measurements.batch_means_ci95(
+        travel, force, measurements.BATCH_CORRELATIONS * corr, weights
+    )
+    return measurements.weighted_mean(force, weights), half
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
+    """The chip curls back and touches the uncut surface ahead of the tool (``self_contacts``
+    ≥ 1, up to the end); the cut finishes its 6 mm; F_c and F_f after the first touch differ from
+    their means between 0.82 mm (the chip formed) and the touch by less than the root sum of
+    squares of the two stretches' 95 % half-widths: the resting chip does not change the cut
+    beyond its own scatter."""
+    scene = config.load(LONG, ["output.fields=false", "output.png=false"])
+    assert_finished(scene, tmp_path, run(scene, tmp_path))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["self_contacts"] >= 1
+    assert summary["tool_travel_m"] >= scene.cut.length_m * (1 - 1e-6)
+    rows = np.genfromtxt(tmp_path / "forces.csv", delimiter=",", names=True)
+    s, contact = rows["tool_travel_m"], rows["self_contact_length_m"]
+    touch = s[np.flatnonzero(contact > 0.0)[0]]
+    w = measurements.travel_weights(s)
+    before, after = (s >= 0.82e-3) & (s < touch), s >= touch
+    for key in ("Fc_N", "Ff_N"):
+        (m_b, h_b), (m_a, h_a) = (
+            stretch_statistics(s[sel], rows[key][sel], w[sel]) for sel in (before, after)
+        )
+        assert abs(m_a - m_b) <= math.hypot(h_b, h_a), (key, m_b, h_b, m_a, h_a)
 
 
 @pytest.mark.slow
