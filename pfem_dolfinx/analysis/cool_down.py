@@ -106,7 +106,7 @@ def cool_down(
             failures += 1
             out.cutbacks += 1
             if failures > max_cutbacks:
-                log.warning("cool-down: step %d did not converge (%s)", out.steps + 1, err)
+                log.warning("cool-down: step %d did not converge (%s)", out.steps + 1, str(err))
                 out.status = "failed"
                 return out
             dt *= 0.5

@@ -615,7 +615,7 @@ class PfemAnalysis:
         except Exception as err:  # noqa: BLE001  (never mask the failure being reported)
             if failure is None:
                 raise
-            log.warning("no partial summary: %s", err)
+            log.warning("no partial summary: %s", str(err))
         finally:
             run.mesh.destroy()  # every rank at the same point (see MeshContext.destroy)
             for body in problem.bodies.values():

@@ -188,7 +188,7 @@ def run_scene(
     try:
         summary = execute(scene, output)
     except RunFailed as err:
-        log.error("run failed: %s", err)
+        log.error("run failed: %s", str(err))
         output.close(status="failed", reason=str(err))
         raise
     except KeyboardInterrupt:

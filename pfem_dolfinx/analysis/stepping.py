@@ -165,7 +165,11 @@ def march(
                     f"step {step + 1} at t = {t:.6g} s: the time step collapsed (a retry would "
                     f"need dt = {dt:.3g} s < {dt_min:.3g} s, the floor): {err}"
                 ) from err
-            log.warning("step at t = %.6g s failed (%s); retrying with dt = %.3g s", t, err, dt)
+            # the message as text: a record that a handler keeps must not keep the failed
+            # attempt alive through the exception's traceback (its mesh and communicators)
+            log.warning(
+                "step at t = %.6g s failed (%s); retrying with dt = %.3g s", t, str(err), dt
+            )
             continue
         t = end_time if end_time - (t + h) <= eps else t + h
         step += 1

@@ -421,7 +421,7 @@ class MechanicsStep:
             try:
                 me()._constitutive()
             except InadmissibleIterate as err:
-                log.debug("inadmissible iterate: %s", err)
+                log.debug("inadmissible iterate: %s", str(err))
                 bad = True
             # An iterate outside the domain (an inverted cell on any rank): a NaN residual on
             # every rank makes a backtracking line search shorten the step, or SNES stop with

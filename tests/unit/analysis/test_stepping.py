@@ -152,3 +152,45 @@ def test_error_control_holds_a_lagged_saturating_hardening_at_its_tolerance():
     steepest = (ss - s0) / ec / s0 * rate  # dσ/dε / σ at ε = 0, per unit time
     uniform = math.ceil(end / (tol / steepest))
     assert stats.steps < uniform / 3
+
+
+def test_a_kept_log_record_of_a_failed_attempt_does_not_keep_its_objects_alive():
+    """What the warning of a cut-back says is text: a handler that keeps its records (pytest's
+    log capture, a user's memory handler) must not keep the failed attempt's frames — its mesh,
+    spaces and solver, and their MPI communicators — alive. With the exception object as the
+    record's argument they stayed alive through its traceback, one mesh per cut-back: the long
+    cut under pytest ran out of MPICH's communicators after some two hundred cut-backs and
+    aborted in the rescue remesh's create_mesh (MPI_Comm_rank on MPI_COMM_NULL)."""
+    import gc
+    import logging
+    import weakref
+
+    class Mesh:  # stands for the mesh of the failed attempt
+        pass
+
+    alive = []
+
+    class Failing(Model):
+        def attempt(self, t, dt):
+            mesh = Mesh()  # a local of the failing frame
+            alive.append(weakref.ref(mesh))
+            return super().attempt(t, dt)
+
+    records = []
+
+    class Keep(logging.Handler):
+        def emit(self, record):
+            records.append(record)
+
+    handler = Keep(level=logging.WARNING)
+    logger = logging.getLogger("pfem_dolfinx")
+    logger.addHandler(handler)
+    try:
+        m = Failing(dt_ok=0.25)
+        march(end_time=1.0, dt=1.0, attempt=m.attempt, restore=m.restore, accept=m.accept)
+    finally:
+        logger.removeHandler(handler)
+    gc.collect()
+    assert m.restores >= 2 and len(records) == m.restores  # every cut-back logged and kept
+    assert not any(isinstance(a, BaseException) for r in records for a in (r.args or ()))
+    assert all(ref() is None for ref in alive)
