@@ -2,11 +2,14 @@
 
     .venv/bin/python benchmarks/stability.py [--jobs 2]                 # the eleven hard cases
     .venv/bin/python benchmarks/stability.py --random 50 --seed 1 --jobs 2   # the campaign
+    .venv/bin/python benchmarks/stability.py --random 10 --seed 3 --travel-roots 6 --jobs 2
+                                                     # longer cuts (docs/stability.md)
 
 The hard cases: each of ``pfem_dolfinx.studies.stability.STABILITY_CASES`` on the coarse test-2
 cut, 0.25 mm of tool travel. The campaign: ``N`` cuts drawn uniformly from
 ``RANDOM_RANGES``/``RANDOM_CHOICES`` (seeded: the same draws everywhere) at the demo's
-resolution over two chip-root lengths of travel. Prints, per cut: how it ended (finished;
+resolution over two chip-root lengths of travel (``--travel-roots``: another number of them, at
+most the 4.5 mm the demo's workpiece allows). Prints, per cut: how it ended (finished;
 stopped, exit 3, with its reason; crashed, with its exit code; timed out), the travel reached,
 steps, cut-backs, Newton iterations per step, the steady forces, the energy residuals, the
 smallest cell area and the wall time; then the count of each outcome. Exit 1 when any cut did
@@ -79,12 +82,17 @@ def main() -> None:
     )
     p.add_argument("--random", type=int, default=0, metavar="N", help="campaign of N draws")
     p.add_argument("--seed", type=int, default=1)
+    p.add_argument("--travel-roots", type=float, default=2.0,
+                   help="travel of each draw in chip-root lengths (default 2)")  # fmt: skip
     p.add_argument("--timeout", type=float, default=3600.0, help="per cut (s)")
     p.add_argument("--force", action="store_true", help="rerun cuts already finished")
     args = p.parse_args()
     if args.random:
-        out = ROOT / "results" / "stability" / f"random_seed{args.seed}"
-        draws = random_draws(args.random, args.seed)
+        name = f"random_seed{args.seed}"
+        if args.travel_roots != 2.0:
+            name += f"_roots{args.travel_roots:g}"
+        out = ROOT / "results" / "stability" / name
+        draws = random_draws(args.random, args.seed, travel_roots=args.travel_roots)
         jobs = [(DEMO, f"draw{d.index}", d.overrides) for d in draws]
         labels = [d.label for d in draws]
     else:

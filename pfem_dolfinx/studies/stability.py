@@ -90,12 +90,17 @@ def root_length_m(feed_mm: float, rake_deg: float, friction: float) -> float:
     return 1e-3 * feed_mm / math.sin(phi)
 
 
+#: Longest travel of a draw (m): the demo's workpiece (8 mm wide, 1.6 mm high) allows
+#: width − 2 height = 4.8 mm.
+MAX_TRAVEL_M = 4.5e-3
+
+
 def random_draws(
     n: int, seed: int, *, coarse: bool = False, travel_roots: float = 2.0
 ) -> list[Draw]:
     """``n`` cuts drawn uniformly (numpy's PCG64 from ``seed``: the same draws on every machine)
     over :data:`RANDOM_RANGES` and :data:`RANDOM_CHOICES`, each over ``travel_roots`` chip-root
-    lengths of travel (at least 0.1 mm) on the demo scene."""
+    lengths of travel (at least 0.1 mm, at most :data:`MAX_TRAVEL_M`) on the demo scene."""
     rng = np.random.default_rng(seed)
     draws = []
     for k in range(n):
@@ -108,8 +113,8 @@ def random_draws(
             inputs["physics.thermal"] and inputs["physics.tool_conduction"]
         )
         feed, radius = inputs["cut.feed_mm"], inputs["tool.edge_radius_m"]
-        travel = max(1e-4, travel_roots * root_length_m(
-            feed, inputs["tool.rake_angle_deg"], inputs["contact.friction"]))  # fmt: skip
+        travel = min(MAX_TRAVEL_M, max(1e-4, travel_roots * root_length_m(
+            feed, inputs["tool.rake_angle_deg"], inputs["contact.friction"])))  # fmt: skip
         mesh = resolution(feed, radius, coarse=coarse)
         overrides = [f"{key}={_toml(v)}" for key, v in inputs.items()]
         overrides += [f"{key}={v!r}" for key, v in mesh.items()]
