@@ -339,6 +339,7 @@ def remesh(
         n_removed_boundary += int(np.count_nonzero(new.boundary_mask()[victims]))
         n_slivers_removed += victims.size
         removed_ids = np.concatenate([removed_ids, new.ids[victims]])
+        new.protected = np.setdiff1d(new.protected, new.ids[victims])  # interior ones may go
         new.remove(new.ids[victims])
         tri = reconnect(new, prm)
         tri, new, more = drop_orphans(new, tri)

@@ -441,7 +441,11 @@ def drop_orphans(
 def sliver_victims(
     cloud: ParticleCloud, slivers: npt.NDArray[np.int64], bremover: BoundaryRemover
 ) -> npt.NDArray[np.int64]:
-    """For each sliver, the vertex opposite its longest edge if it may be removed."""
+    """For each sliver, the vertex opposite its longest edge if it may be removed: an interior
+    particle always (protection keeps boundary particles: the contact, the fixed sides; an
+    interior particle near the tool that nearly lies on a boundary chord made a flat cell the
+    remesh kept, 0.7 nm high, and stalled Newton at any Δt: docs/stability.md, draw 8 of the
+    longer cuts), a boundary particle if unprotected and the boundary budget holds it."""
     p = cloud.x[slivers]
     l2 = np.stack(
         [
@@ -455,9 +459,7 @@ def sliver_victims(
     taken = np.zeros(cloud.n, dtype=bool)
     out = []
     for v in apex:
-        if taken[v] or bremover.protected[v]:
-            continue
-        if bremover.on_boundary[v] and not bremover.try_remove(int(v)):
+        if taken[v] or (bremover.on_boundary[v] and not bremover.try_remove(int(v))):
             continue
         taken[v] = True
         out.append(int(v))

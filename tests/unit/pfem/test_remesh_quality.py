@@ -174,3 +174,24 @@ def test_particle_cloud_boundary_without_segments_is_rejected_by_cdt():
     cloud = ParticleCloud.from_arrays(np.random.default_rng(0).random((20, 2)))
     with pytest.raises(RemeshError, match="boundary segments"):
         remesh(cloud, None)
+
+
+def test_a_protected_interior_particle_that_makes_a_sliver_goes():
+    """Protection keeps boundary particles (the contact with the tool, the fixed sides); an
+    interior particle protected because it is near the tool, 1e-3 h inside a boundary edge, is
+    neither smoothed (protected) nor may it stay: its flat cell stalled Newton at any Δt
+    (docs/stability.md, draw 8 of the longer cuts). It goes, the protected boundary particles
+    stay, the area is kept."""
+    cloud, cells = mesh_polygon(SQUARE, h=0.1)
+    seg = cloud.boundary_index()[0]
+    mid = 0.5 * (cloud.x[seg[0]] + cloud.x[seg[1]])
+    inward = np.array(
+        [-(cloud.x[seg[1]] - cloud.x[seg[0]])[1], (cloud.x[seg[1]] - cloud.x[seg[0]])[0]]
+    )
+    (new_id,) = cloud.add([mid + 1e-3 * inward], fields={})
+    edge_ids = cloud.ids[seg]
+    cloud.protected = np.concatenate([cloud.protected, edge_ids, [new_id]])
+    r = remesh(cloud, None, params=RemeshParameters(h0=0.1))
+    assert new_id in r.removed and r.stats.n_slivers_left == 0
+    assert np.all(np.isin(edge_ids, r.cloud.ids)) and np.all(np.isin(edge_ids, r.cloud.protected))
+    assert r.stats.area_after == pytest.approx(1.0, abs=1e-14)
