@@ -21,7 +21,7 @@ The pipeline, in the order of Kratos' DelaunayMeshingApplication (refine -> reco
    the old mesh at their new position;
 6. **rejection of slivers and inverted cells**: the particle that makes a sliver (the vertex
    opposite its longest edge) is removed and the cloud reconnected, instead of deleting the cell,
-   so that no hole opens and the area is kept;
+   so that no hole opens and the area is kept (an interior particle even when protected);
 7. **statistics**: :class:`RemeshStats`, logged at INFO level.
 """
 

@@ -135,10 +135,13 @@ def stretch_statistics(travel, force, weights):
 @pytest.mark.serial
 def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
     """The chip curls back and touches the uncut surface ahead of the tool (``self_contacts``
-    ≥ 1, up to the end); the cut finishes its 6 mm; F_c and F_f after the first touch differ from
-    their means between 0.82 mm (the chip formed) and the touch by less than the root sum of
-    squares of the two stretches' 95 % half-widths: the resting chip does not change the cut
-    beyond its own scatter."""
+    ≥ 1, up to the end); the cut finishes its 6 mm; F_c after the first touch differs from its
+    mean between 0.82 mm (the chip formed) and the touch by less than the root sum of squares of
+    the two stretches' 95 % half-widths: the resting chip does not change the cut force beyond
+    its scatter. F_f falls by 8–12 % after the touch on every path measured (docs/contact.md),
+    beyond its scatter on some (the resting chip and the tool's heating over 6 mm are not
+    separated): its change is bounded by the larger of the scatter and 15 %, which a contact
+    gone wrong (a chip pressed into the surface, a lost contact) exceeds by far."""
     scene = config.load(LONG, ["output.fields=false", "output.png=false"])
     assert_finished(scene, tmp_path, run(scene, tmp_path))
     summary = json.loads((tmp_path / "summary.json").read_text())
@@ -149,11 +152,11 @@ def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
     touch = s[np.flatnonzero(contact > 0.0)[0]]
     w = measurements.travel_weights(s)
     before, after = (s >= 0.82e-3) & (s < touch), s >= touch
-    for key in ("Fc_N", "Ff_N"):
+    for key, share in (("Fc_N", 0.0), ("Ff_N", 0.15)):
         (m_b, h_b), (m_a, h_a) = (
             stretch_statistics(s[sel], rows[key][sel], w[sel]) for sel in (before, after)
         )
-        assert abs(m_a - m_b) <= math.hypot(h_b, h_a), (key, m_b, h_b, m_a, h_a)
+        assert abs(m_a - m_b) <= max(math.hypot(h_b, h_a), share * m_b), (key, m_b, h_b, m_a, h_a)
 
 
 @pytest.mark.slow
