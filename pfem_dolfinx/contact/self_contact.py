@@ -239,8 +239,9 @@ class SelfContact:
         nrm = n_out[j]
         beyond = ((xi < 0.0) | (xi > 1.0)) & (g > 0.0)
         xi = np.clip(xi, 0.0, 1.0)
+        proj = X[a[j]] + xi[:, None] * seg[j]  # the nearest point of each pair's segment
         if beyond.any():
-            d = X[i[beyond]] - (X[a[j[beyond]]] + xi[beyond, None] * seg[j[beyond]])
+            d = X[i[beyond]] - proj[beyond]
             g[beyond] = np.linalg.norm(d, axis=1)
             nrm[beyond] = d / np.maximum(g[beyond], 1e-300)[:, None]
         if i.size and self.obstacle is not None:
@@ -250,7 +251,6 @@ class SelfContact:
             # so at 2.4 mm, its node 30 µm deep in the other's layer); and two surfaces with
             # the body between them do not touch: the pair's line of action, from the node to
             # its projection, must not pass through it (its midpoint tested)
-            proj = X[a[j]] + xi[:, None] * seg[j]
             d_node, d_mid = np.split(self.obstacle(np.vstack([X[i], 0.5 * (X[i] + proj)]), t), 2)
             clear = (d_node >= delta) & (d_mid >= 0.0)
             i, j, xi, g, delta, nrm = (v[clear] for v in (i, j, xi, g, delta, nrm))

@@ -13,8 +13,9 @@ ledger (tool work − plastic − friction work = elastic energy left, ≥ 0 up 
 σ_y²/2E over the deformed zone against σ_y ε_p over the same zone, ε_p ≈ 1–3).
 
 The long cut (``cases/cutting_long.toml``, 6 mm; ``slow``, about 8 minutes) finishes with its
-chip resting on the uncut surface ahead of the tool (self-contact), and the forces after the
-touch stay within the scatter of those before it (docs/contact.md, "Measured on the long cut").
+chip resting on the uncut surface ahead of the tool (self-contact); F_c after the touch stays
+within the scatter of F_c before it, F_f within the larger of its scatter and 15 % (the test's
+docstring says why; docs/contact.md, "Measured on the long cut").
 
 The nearly incompressible elastic block (ν = 0.4999, Cook's membrane) runs with PPP on and off:
 both give finite displacements; PPP is what removes the pressure checkerboard
