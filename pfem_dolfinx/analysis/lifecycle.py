@@ -131,6 +131,7 @@ class RemeshPlan:
     base_size: Any = None
     project: Any = None
     insert_ok: Any = None
+    split_at: Any = None
 
 
 class PfemProblem:
@@ -565,6 +566,7 @@ class PfemAnalysis:
             base_size=plan.base_size,
             project=plan.project,
             insert_ok=plan.insert_ok,
+            split_at=plan.split_at,
         )
         self.problem.on_new_mesh(self.run_state)
         self.problem.after_remesh(self.run_state, t)

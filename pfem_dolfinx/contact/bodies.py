@@ -192,6 +192,55 @@ class CuttingTool:
         d, g = convex_polygon_signed_distance(x, self._inner)
         return d - self.geometry.edge_radius_m, g
 
+    def edge_beyond_chords(self, a: Array, b: Array, t: float = 0.0) -> tuple[Array, Array]:
+        """How far the cutting edge reaches across boundary chords a→b, and where.
+
+        A chord of the workpiece's counter-clockwise boundary has the material on its left. Two
+        boundary particles outside the tool can still have the tool between them: the rounded
+        edge pushes through the chord into the material, and node-to-surface contact (which sees
+        only the particles) holds nothing there. The point of the tool farthest beyond the chord,
+        on its material side, is the point of the edge arc whose outward normal is the chord's
+        inward normal n (the arc's normals sweep counter-clockwise from the rake face's to the
+        flank face's; outside that span the nearer end of the arc).
+
+        Args:
+            a: Chord starts, shape (n, 2).
+            b: Chord ends, shape (n, 2).
+            t: Time (s).
+
+        Returns:
+            ``(depth, point)``: how far the arc point lies beyond the chord along n (m; ≤ 0: not
+            across) and the arc point (n, 2). Only chords whose ends are within r_β + two chord
+            lengths of the arc's centre, and whose foot of the arc point lies between the ends,
+            get a positive depth: the far boundary (the bottom of the workpiece under the tool)
+            does not.
+        """
+        a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
+        b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
+        r = self.geometry.edge_radius_m
+        centre = self.edge_centre + self.offset(t)
+        d_r, d_f = self.geometry.directions()
+        phi_rake = math.atan2(d_r[0], -d_r[1])  # outward normal of the rake face: (−cos γ, sin γ)
+        span = math.pi - math.radians(self.geometry.wedge_angle_deg)  # to the flank's normal
+        ab = b - a
+        length = np.linalg.norm(ab, axis=1)
+        tangent = ab / np.maximum(length, 1e-300)[:, None]
+        inward = np.stack([-tangent[:, 1], tangent[:, 0]], axis=1)
+        rel = np.mod(np.arctan2(inward[:, 1], inward[:, 0]) - phi_rake, 2.0 * math.pi)
+        past = rel > span  # outside the arc's span: the nearer of its two ends
+        rel = np.where(past & (rel - span > 2.0 * math.pi - rel), 0.0, np.minimum(rel, span))
+        phi = phi_rake + rel
+        point = centre + r * np.stack([np.cos(phi), np.sin(phi)], axis=1)
+        rel_a = point - a
+        depth = np.einsum("ij,ij->i", rel_a, inward)
+        foot = np.einsum("ij,ij->i", rel_a, tangent)
+        reach = r + 2.0 * length
+        near = (np.linalg.norm(a - centre, axis=1) < reach) & (
+            np.linalg.norm(b - centre, axis=1) < reach
+        )
+        across = near & (foot > 0.0) & (foot < length) & (length > 0.0)
+        return np.where(across, depth, 0.0), point
+
     def surface_part(self, x: Array, t: float = 0.0) -> npt.NDArray[np.int64]:
         """Which part of the contact side is nearest to each point ``x`` (n, 2) at time t:
         0 the rake face, 1 the rounded cutting edge, 2 the flank face (:data:`SURFACE_PARTS`).

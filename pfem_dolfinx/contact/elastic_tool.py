@@ -223,3 +223,8 @@ class DeflectedTool:
         s = self.elastic.surface_coordinate(np.asarray(x).reshape(-1, 2) - self.tool.offset(t))
         u = self.elastic.surface_displacement_at(s)
         return gap - np.einsum("ij,ij->i", normal, u), normal
+
+    def edge_beyond_chords(self, a: np.ndarray, b: np.ndarray, t: float = 0.0):
+        """The rigid tool's (the deflection, micrometres, is far below the reach that splits a
+        chord: :meth:`CuttingTool.edge_beyond_chords`)."""
+        return self.tool.edge_beyond_chords(a, b, t)

@@ -60,6 +60,7 @@ from pfem_dolfinx.pfem.remesh_steps import (
     select_crowded,
     sliver_victims,
     smooth,
+    split_crossed,
 )
 
 __all__ = [
@@ -93,6 +94,7 @@ class RemeshStats:
         n_smoothed: Particles moved by smoothing.
         n_slivers_removed: Slivers resolved by removing a particle.
         n_slivers_left: Slivers left (no admissible particle to remove).
+        n_chords_split: Boundary segments split where an obstacle reached across them.
         min_angle_deg: Smallest angle of the new mesh.
         max_aspect: Largest aspect ratio ``√3 l_max² / (4 A)`` (1 for equilateral).
         min_quality: Smallest quality ``4√3 A / Σ l²`` (1 for equilateral).
@@ -113,6 +115,7 @@ class RemeshStats:
     n_smoothed: int
     n_slivers_removed: int
     n_slivers_left: int
+    n_chords_split: int
     min_angle_deg: float
     max_aspect: float
     min_quality: float
@@ -244,6 +247,7 @@ def remesh(
     indicator: npt.ArrayLike | None = None,
     base_size: npt.ArrayLike | None = None,
     insert_ok: Callable[[np.ndarray], np.ndarray] | None = None,
+    split_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> RemeshResult:
     """Remesh a particle cloud: remove, insert, reconnect, smooth, reject slivers.
 
@@ -257,6 +261,11 @@ def remesh(
         base_size: Largest target size per old cell (graded meshes, see :func:`target_size`).
         insert_ok: ``midpoints (n, 2) -> bool (n,)``: which long edges may receive a particle
             (``None``: all).
+        split_at: ``(a, b) boundary chords (n, 2) each -> points (n, 2)``: a boundary segment
+            that an obstacle reaches across (a tool's edge between two boundary particles) is
+            split at the obstacle's point given for it, NaN rows: not split, long or not
+            (``None``: none). The new particle's fields are the segment's linear interpolant
+            at the point's foot on it.
 
     Returns:
         The new cloud, its cells and the statistics.
@@ -276,6 +285,7 @@ def remesh(
     removed_ids = np.zeros(0, np.int64)
     inserted_ids = np.zeros(0, np.int64)
     n_removed_boundary = 0
+    n_chords_split = 0
     bremover = BoundaryRemover(cloud, prm, area_before)
     if old_cells is not None:
         edges = unique_edges(old_cells)
@@ -301,13 +311,19 @@ def remesh(
         if insert_ok is not None and len(mid):
             keep = np.asarray(insert_ok(mid), dtype=bool)
             split_edges, mid = split_edges[keep], mid[keep]
+        weight = np.full(len(mid), 0.5)
+        if split_at is not None:
+            split_edges, mid, weight, n_chords_split = split_crossed(
+                cloud, seg_old, victims, split_edges, mid, split_at
+            )
         removed_ids = cloud.ids[victims]
         new.protected = np.setdiff1d(new.protected, removed_ids)  # squeezed ones may go
         new.remove(removed_ids)
-        # fields of inserted particles: P1 interpolant of the old mesh at an edge midpoint
+        # fields of inserted particles: P1 interpolant of the old edge at the particle's foot
         fields = {}
         for name, v in cloud.fields.items():
-            fields[name] = 0.5 * (v[split_edges[:, 0]] + v[split_edges[:, 1]])
+            w = weight.reshape(-1, *([1] * (v.ndim - 1)))
+            fields[name] = (1.0 - w) * v[split_edges[:, 0]] + w * v[split_edges[:, 1]]
         split = segment_index(new.boundary, cloud.ids[split_edges], new.next_id)
         inserted_ids = new.add(mid, fields=fields, split_segments=split)
 
@@ -368,6 +384,7 @@ def remesh(
         n_smoothed=int(moved_ids.size),
         n_slivers_removed=n_slivers_removed,
         n_slivers_left=int(np.count_nonzero(ang < prm.sliver_angle_deg)),
+        n_chords_split=n_chords_split,
         min_angle_deg=float(np.min(ang)),
         max_aspect=float(np.max(aspect)),
         min_quality=float(np.min(q)),
@@ -378,13 +395,15 @@ def remesh(
         wall_time_s=time.perf_counter() - t0,
     )
     logger.info(
-        "remesh[%s]: %d particles (+%d -%d, %d smoothed), %d cells, min angle %.2f deg, "
+        "remesh[%s]: %d particles (+%d -%d, %d smoothed, %d chords split), %d cells, "
+        "min angle %.2f deg, "
         "max aspect %.3g, quality min %.3f mean %.3f, area %.9g -> %.9g (rel %.2e), %.3f s",
         stats.mode,
         stats.n_particles,
         stats.n_inserted,
         stats.n_removed,
         stats.n_smoothed,
+        stats.n_chords_split,
         stats.n_cells,
         stats.min_angle_deg,
         stats.max_aspect,

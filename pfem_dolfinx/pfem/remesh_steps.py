@@ -9,6 +9,7 @@ and plain arrays; the order and the reasons for each are in :mod:`pfem_dolfinx.p
 from __future__ import annotations
 
 import dataclasses
+from collections.abc import Callable
 from typing import Literal
 
 import numpy as np
@@ -234,6 +235,55 @@ def insertion(
     long = length > params.insert_factor * h_e
     edges = edges[long]
     return edges, 0.5 * (cloud.x[edges[:, 0]] + cloud.x[edges[:, 1]])
+
+
+def split_crossed(
+    cloud: ParticleCloud,
+    seg: npt.NDArray[np.int64],
+    removed: npt.NDArray[np.int64],
+    split_edges: npt.NDArray[np.int64],
+    mid: npt.NDArray[np.float64],
+    split_at: Callable[[np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.float64], int]:
+    """The edges to split with the boundary segments an obstacle reaches across added.
+
+    Args:
+        cloud: The old cloud.
+        seg: Its boundary segments (index pairs, counter-clockwise).
+        removed: Indices of the particles removed in this remesh (their segments are gone).
+        split_edges: Long edges to split (index pairs), from :func:`insertion`.
+        mid: Their midpoints.
+        split_at: ``(a, b) -> points``, the obstacle's point for each crossed segment, NaN rows
+            for the others.
+
+    Returns:
+        ``(edges, points, weight, n)``: a crossed segment is split at its obstacle point (also
+        when it is long, instead of its midpoint); ``weight`` is the foot of each point along
+        its edge (0.5 at a midpoint), ``n`` the number of crossed segments.
+    """
+    gone = np.zeros(cloud.n, dtype=bool)
+    gone[removed] = True
+    seg = seg[~(gone[seg[:, 0]] | gone[seg[:, 1]])]
+    weight = np.full(len(mid), 0.5)
+    if seg.shape[0] == 0:
+        return split_edges, mid, weight, 0
+    xa, xb = cloud.x[seg[:, 0]], cloud.x[seg[:, 1]]
+    pts = np.asarray(split_at(xa, xb), dtype=np.float64).reshape(-1, 2)
+    hit = np.all(np.isfinite(pts), axis=1)
+    if not np.any(hit):
+        return split_edges, mid, weight, 0
+    seg, pts, xa, xb = seg[hit], pts[hit], xa[hit], xb[hit]
+    ab = xb - xa
+    foot = np.clip(np.einsum("ij,ij->i", pts - xa, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
+    n = np.int64(cloud.n)
+    key = np.sort(split_edges, axis=1) @ np.array([n, 1])
+    own = np.isin(key, np.sort(seg, axis=1) @ np.array([n, 1]))  # long and crossed: once
+    return (
+        np.concatenate([split_edges[~own], seg]),
+        np.concatenate([mid[~own], pts]),
+        np.concatenate([weight[~own], foot]),
+        int(seg.shape[0]),
+    )
 
 
 def _interior_components_outside(

@@ -202,6 +202,7 @@ def remesh_workpiece(
     base_size: Callable[[np.ndarray], np.ndarray] | None = None,
     project: Callable[[np.ndarray], np.ndarray] | None = None,
     insert_ok: Callable[[np.ndarray], np.ndarray] | None = None,
+    split_at: Callable[[np.ndarray, np.ndarray], np.ndarray] | None = None,
 ) -> RemeshStats | None:
     """Particles from the converged mesh, remesh on rank 0, new mesh and transferred fields.
 
@@ -223,6 +224,9 @@ def remesh_workpiece(
             (a chord across an edge sharper than the spacing has its midpoint so deep in the
             tool that no projection can bring it out without flattening its cells); ``None``:
             everywhere.
+        split_at: ``boundary chords (a, b) -> points``: where a rigid tool reaches across a
+            boundary segment, the point of the tool at which to split it (NaN rows: none;
+            :func:`~pfem_dolfinx.pfem.remesh.remesh`); ``None``: no such split.
 
     Returns:
         The remesh statistics on rank 0, None elsewhere.
@@ -261,6 +265,7 @@ def remesh_workpiece(
                 indicator=rows[:, CELL_COLUMN["plastic_power"]],
                 base_size=base,
                 insert_ok=insert_ok,
+                split_at=split_at,
             )
         if project is not None:
             _project_boundary(result, project)

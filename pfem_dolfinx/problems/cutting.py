@@ -67,6 +67,12 @@ GRADING = 0.3
 #: particle is projected out) is pushed out by at most OVERCLOSURE_STEP tip spacings per step.
 OVERCLOSURE_TOL = 0.01
 OVERCLOSURE_STEP = 0.05
+#: A boundary segment that the tool's edge reaches across by more than CHORD_SPLIT tip spacings
+#: is split at the edge's farthest point (docs/pfem.md step 3): a chord of one tip spacing
+#: around the edge arc is across it by its sagitta, 0.04 h_tip on test 2 and 0.13 on the demo
+#: (h_tip = r_β), left alone; on a level with h_tip = 2 r_β the edge passed between the
+#: particles (docs/accuracy.md).
+CHORD_SPLIT = 0.25
 #: Points sampled along the shear plane for the shear-zone means.
 SHEAR_ZONE_SAMPLES = 11
 SHEAR_ZONE = (
@@ -415,10 +421,15 @@ class Cutting(PfemProblem):
             gap, _ = body.signed_distance(mid, t)
             return gap > -self.scene.tool.edge_radius_m
 
+        def split_at(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+            # a chord the edge reaches across: split on the edge, so contact holds it again
+            depth, point = body.edge_beyond_chords(a, b, t)
+            return np.where((depth > CHORD_SPLIT * tip)[:, None], point, np.nan)
+
         return RemeshPlan(
             self.rescue_params if rescue else self.params, protect,
             base_size=lambda c: self.setup.size_field(c, t), project=project,
-            insert_ok=insert_ok,
+            insert_ok=insert_ok, split_at=split_at,
         )  # fmt: skip
 
     def after_remesh(self, run: Any, t: float) -> None:
