@@ -212,8 +212,9 @@ class CuttingTool:
             ``(depth, point)``: how far the arc point lies beyond the chord along n (m; ≤ 0: not
             across) and the arc point (n, 2). Only chords whose ends are within r_β + two chord
             lengths of the arc's centre, and whose foot of the arc point lies between the ends,
-            get a positive depth: the far boundary (the bottom of the workpiece under the tool)
-            does not.
+            and whose inward normal points away from the tool (within 90° of the arc's middle
+            normal), get a positive depth: the far boundary (the bottom of the workpiece under
+            the tool) does not.
         """
         a = np.asarray(a, dtype=np.float64).reshape(-1, 2)
         b = np.asarray(b, dtype=np.float64).reshape(-1, 2)
@@ -238,7 +239,11 @@ class CuttingTool:
         near = (np.linalg.norm(a - centre, axis=1) < reach) & (
             np.linalg.norm(b - centre, axis=1) < reach
         )
-        across = near & (foot > 0.0) & (foot < length) & (length > 0.0)
+        # the material faces away from the tool: a chord with the tool's bulk on its material
+        # side is no chord of a workpiece outside the tool
+        mid = phi_rake + 0.5 * span
+        away = inward @ np.array([math.cos(mid), math.sin(mid)]) > 0.0
+        across = near & away & (foot > 0.0) & (foot < length) & (length > 0.0)
         return np.where(across, depth, 0.0), point
 
     def surface_part(self, x: Array, t: float = 0.0) -> npt.NDArray[np.int64]:

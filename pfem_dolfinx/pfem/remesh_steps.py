@@ -273,6 +273,12 @@ def split_crossed(
     if not np.any(hit):
         return split_edges, mid, weight, 0
     seg, pts, xa, xb = seg[hit], pts[hit], xa[hit], xb[hit]
+    # the two new segments a→p, p→b must not cross the rest of the boundary: a point beyond
+    # another part of it (a thin chip under a large edge) would fold the boundary
+    clear = ~(_crosses_boundary(cloud, seg, xa, pts) | _crosses_boundary(cloud, seg, pts, xb))
+    if not np.any(clear):
+        return split_edges, mid, weight, 0
+    seg, pts, xa, xb = seg[clear], pts[clear], xa[clear], xb[clear]
     ab = xb - xa
     foot = np.clip(np.einsum("ij,ij->i", pts - xa, ab) / np.einsum("ij,ij->i", ab, ab), 0.0, 1.0)
     n = np.int64(cloud.n)
@@ -284,6 +290,31 @@ def split_crossed(
         np.concatenate([weight[~own], foot]),
         int(seg.shape[0]),
     )
+
+
+def _crosses_boundary(
+    cloud: ParticleCloud,
+    split: npt.NDArray[np.int64],
+    p: npt.NDArray[np.float64],
+    q: npt.NDArray[np.float64],
+) -> npt.NDArray[np.bool_]:
+    """Whether each segment p→q crosses a boundary segment of the cloud that does not share an
+    end with the boundary segment it replaces (``split``, index pairs)."""
+    seg = cloud.boundary_index()
+    a, b = cloud.x[seg[:, 0]], cloud.x[seg[:, 1]]
+
+    def orient(u, v, w):
+        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
+            w[..., 0] - u[..., 0]
+        )
+
+    P, Q = p[:, None, :], q[:, None, :]
+    A, B = a[None, :, :], b[None, :, :]
+    cross = (orient(P, Q, A) * orient(P, Q, B) < 0.0) & (orient(A, B, P) * orient(A, B, Q) < 0.0)
+    s0, s1 = seg[None, :, 0], seg[None, :, 1]
+    e0, e1 = split[:, 0, None], split[:, 1, None]
+    touches = (s0 == e0) | (s0 == e1) | (s1 == e0) | (s1 == e1)
+    return np.any(cross & ~touches, axis=1)
 
 
 def _interior_components_outside(

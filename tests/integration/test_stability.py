@@ -102,6 +102,28 @@ def test_edge_sharper_than_the_mesh_finishes(tmp_path):
     assert_finished(scene, tmp_path, run(scene, tmp_path))
 
 
+#: The 60 µm level of the demo's accuracy ladder (docs/accuracy.md): two tip spacings per edge
+#: radius, the coarsest cut whose forces the ladder reads.
+COARSE_EDGE = ["mesh.tip_size_m=6e-5", "mesh.size_m=4e-4", "time.motion_fraction=0.5",
+               "solver.e_u=4e-3", "solver.e_p=4e-3", "cut.until_ci95_rel=0"]  # fmt: skip
+
+
+@pytest.mark.serial
+def test_the_edge_does_not_pass_between_the_particles_of_a_coarse_cut(tmp_path):
+    """At h_tip = 2 r_β the chord between a particle on the rake face and one on the flank
+    spans the edge arc, which reaches across it by up to r_β = h_tip / 2: the contact of the
+    particles held nothing there, the edge passed between them, particles left inside the tool
+    grew deeper (61 µm = 1.0 h_tip at 1.78 mm, 114 µm by the stop at 2.97 mm, on the code
+    before) and F_c fell to half. A chord the edge reaches across by more than a quarter tip
+    spacing is now split on the edge (docs/pfem.md, step 3), so no particle can lie deeper
+    than that reach: the deepest over 2 mm must stay below 0.25 h_tip."""
+    scene = config.load(DEMO, [*COARSE_EDGE, "cut.length_m=2e-3", "output.fields=false",
+                               "output.png=false"])  # fmt: skip
+    assert_finished(scene, tmp_path, run(scene, tmp_path))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["max_particle_depth_in_tool_m"] < 0.25 * scene.mesh.tip_size_m
+
+
 #: Seeded draws of the property test (make test) and of the campaign (make test-slow).
 PROPERTY_DRAWS = random_draws(4, seed=2026, coarse=True, travel_roots=0.5)
 CAMPAIGN_DRAWS = random_draws(50, seed=1)  # the benchmark's campaign (docs/stability.md)

@@ -89,3 +89,52 @@ def test_impossible_geometry_rejected():
         ToolGeometry(rake_angle_deg=80.0, clearance_angle_deg=10.0)
     with pytest.raises(ValueError, match="edge radius"):
         ToolGeometry(edge_radius_m=1e-3)
+
+
+@pytest.mark.parametrize("rake", [-15.0, -6.0, 10.0])
+def test_edge_reach_across_a_chord_is_the_arc_apex_beyond_it(rake):
+    """A chord perpendicular to a normal n of the edge arc, at δ inside the arc's apex
+    C + r_β n, with the material on its left: the edge reaches across it by δ at the apex
+    exactly; turned round (material on the other side) it does not; and a chord far from the
+    edge (the bottom of the workpiece under the tool) does not, whatever the side."""
+    g = ToolGeometry(rake_angle_deg=rake, clearance_angle_deg=7.0, edge_radius_m=30e-6)
+    tool = CuttingTool(g, lowest_point=(1e-3, 2e-3), velocity=(-3.0, 0.0))
+    t = 1e-4
+    c, r = tool.edge_centre + tool.offset(t), g.edge_radius_m
+    start = math.radians(180.0 - rake)  # the rake face's outward normal
+    for frac in (0.05, 0.5, 0.95):  # normals inside the arc's span, rake to flank
+        phi = start + frac * math.radians(90.0 + 7.0 + rake)
+        n = np.array([math.cos(phi), math.sin(phi)])
+        tangent = np.array([n[1], -n[0]])  # n is the left normal of the chord a → b
+        for delta in (0.2 * r, 0.9 * r, 1.5 * r):
+            foot = c + (r - delta) * n
+            a, b = foot - 40e-6 * tangent, foot + 25e-6 * tangent
+            depth, point = tool.edge_beyond_chords(a[None], b[None], t)
+            np.testing.assert_allclose(depth, [delta], rtol=1e-12)
+            np.testing.assert_allclose(point, [c + r * n], rtol=0, atol=1e-15)
+            assert abs(tool.signed_distance(point, t)[0][0]) < 1e-15
+            depth_back, _ = tool.edge_beyond_chords(b[None], a[None], t)
+            assert depth_back[0] == 0.0
+    bottom = np.array([[c[0] + 50e-6, c[1] - 1.5e-3], [c[0] - 50e-6, c[1] - 1.5e-3]])
+    for a, b in (bottom, bottom[::-1]):
+        assert tool.edge_beyond_chords(a[None], b[None], t)[0][0] == 0.0
+
+
+def test_edge_reach_outside_the_arc_span_is_an_end_of_the_arc():
+    """A chord whose inward normal is turned 30° past the rake end of the arc's normals meets
+    the arc at that end, the tangent point of the rake face."""
+    g = ToolGeometry(rake_angle_deg=-6.0, clearance_angle_deg=6.0, edge_radius_m=30e-6)
+    tool = CuttingTool(g)
+    c, r = tool.edge_centre, g.edge_radius_m
+    d_r, _ = g.directions()
+    n_rake = np.array([-d_r[1], d_r[0]])  # (−cos γ, sin γ): the rake face's outward normal
+    tangent_point = c + r * n_rake
+    turn = math.radians(-30.0)  # 30° clockwise of the span's rake end, 75° from its middle
+    n = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]]) @ n_rake
+    tangent = np.array([n[1], -n[0]])
+    foot = tangent_point - 5e-6 * n
+    depth, point = tool.edge_beyond_chords(
+        (foot - 20e-6 * tangent)[None], (foot + 20e-6 * tangent)[None]
+    )
+    np.testing.assert_allclose(point, [tangent_point], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(depth, [5e-6], rtol=1e-9)

@@ -5,7 +5,13 @@ import logging
 import numpy as np
 import pytest
 
-from pfem_dolfinx.pfem.geometry import cell_quality, match_cells, signed_areas, unique_edges
+from pfem_dolfinx.pfem.geometry import (
+    cell_quality,
+    match_cells,
+    segment_crossings,
+    signed_areas,
+    unique_edges,
+)
 from pfem_dolfinx.pfem.particles import ParticleCloud
 from pfem_dolfinx.pfem.remesh import (
     RemeshError,
@@ -195,3 +201,53 @@ def test_a_protected_interior_particle_that_makes_a_sliver_goes():
     assert new_id in r.removed and r.stats.n_slivers_left == 0
     assert np.all(np.isin(edge_ids, r.cloud.ids)) and np.all(np.isin(edge_ids, r.cloud.protected))
     assert r.stats.area_after == pytest.approx(1.0, abs=1e-14)
+
+
+def _disc_across(centre: np.ndarray, radius: float):
+    """``split_at`` of a rigid disc: its point farthest beyond each chord on the material side
+    (the chord's left), for chords it reaches across."""
+
+    def split_at(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        t = (b - a) / np.linalg.norm(b - a, axis=1)[:, None]
+        inward = np.column_stack([-t[:, 1], t[:, 0]])
+        point = centre + radius * inward
+        depth = np.einsum("ij,ij->i", point - a, inward)
+        foot = np.einsum("ij,ij->i", point - a, t)
+        near = np.linalg.norm(0.5 * (a + b) - centre, axis=1) < 2.0 * radius
+        across = near & (depth > 0.0) & (foot > 0.0) & (foot < np.linalg.norm(b - a, axis=1))
+        return np.where(across[:, None], point, np.nan)
+
+    return split_at
+
+
+def test_a_boundary_chord_an_obstacle_reaches_across_is_split_on_the_obstacle():
+    """A disc between two boundary particles of the top side dips 0.008 (an eighth of their
+    distance) below the chord joining them, both particles outside it: the remesh splits that
+    chord at the disc's lowest point, so the boundary goes round the disc. The new particle's
+    field is the chord's linear interpolant at its foot (exact for a linear field), the area
+    lost is the triangle the chord and the new particle make, nothing crosses; without
+    ``split_at`` the chord stays (it is not long) and the disc stays inside the body."""
+    cloud, cells = mesh_polygon(SQUARE, h=0.1, fields={"f": ()})
+    cloud.fields["f"] = cloud.x[:, 0] + 2.0 * cloud.x[:, 1]
+    seg = cloud.boundary_index()
+    top = seg[(cloud.x[seg[:, 0], 1] > 1 - 1e-12) & (cloud.x[seg[:, 1], 1] > 1 - 1e-12)]
+    a, b = cloud.x[top[len(top) // 2, 0]], cloud.x[top[len(top) // 2, 1]]
+    radius, dip = 0.02, 0.008
+    centre = np.array([0.5 * (a[0] + b[0]) + 0.1 * (b[0] - a[0]), 1.0 + radius - dip])
+    assert min(np.linalg.norm(cloud.x - centre, axis=1)) > radius  # every particle outside
+    prm = RemeshParameters(h0=0.1)
+    plain = remesh(cloud, cells, params=prm)
+    split = remesh(cloud, cells, params=prm, split_at=_disc_across(centre, radius))
+    assert plain.stats.n_chords_split == 0 and split.stats.n_chords_split == 1
+    lowest = centre - [0.0, radius]
+    new = ~np.isin(split.cloud.ids, cloud.ids)
+    at = np.flatnonzero(np.all(np.abs(split.cloud.x - lowest) < 1e-15, axis=1))
+    assert at.size == 1 and new[at[0]] and at[0] in split.cloud.boundary_index()
+    assert not np.any(np.all(np.abs(plain.cloud.x - lowest) < 1e-15, axis=1))
+    foot = np.array([lowest[0], 1.0])  # on the chord, under the new particle
+    np.testing.assert_allclose(split.cloud.fields["f"][at], foot[0] + 2.0 * foot[1], rtol=1e-14)
+    lost = 0.5 * abs(b[0] - a[0]) * dip
+    assert split.stats.area_after == pytest.approx(1.0 - lost, abs=1e-14)
+    assert plain.stats.area_after == pytest.approx(1.0, abs=1e-14)
+    x, boundary = split.cloud.x, split.cloud.boundary_index()
+    assert segment_crossings(x, boundary) == 0 and np.all(signed_areas(x, split.cells) > 0)
