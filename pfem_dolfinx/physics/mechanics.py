@@ -204,8 +204,10 @@ class MechanicsStep:
         petsc_options: Scene PETSc options (prefix ``pfem_mech_``).
         e_u: Newton stops when the last correction of Δu is at most e_u ‖Δu‖ ...
         e_p: ... and that of p at most e_p ‖p‖ (docs/model.md §5, the paper's 1e-3) ...
-        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate. It also
-            stops (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by residual).
+        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate, and is
+            at most this factor times the norm of the nodal forces (contact) where there are
+            any. It also stops (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by
+            residual).
         timers: Wall-time accounting; the constitutive update and the assemblies are timed as
             parts of the caller's ``mechanics`` phase.
     """
@@ -540,13 +542,18 @@ class MechanicsStep:
                     np.dot(x[self._owned_u], x[self._owned_u]),
                     np.dot(dx[self._owned_p], dx[self._owned_p]),
                     np.dot(x[self._owned_p], x[self._owned_p]),
+                    0.0 if self._load is None else float(np.sum(self._load[1] ** 2)),
                 ]
             ),
             op=MPI.SUM,
         )
-        du, u, dp, p = np.sqrt(sums)
+        du, u, dp, p, load = np.sqrt(sums)
         e_u, e_p, guard = self.tolerances
-        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * self._f0:
+        # the guard's reference: the first residual, and the nodal (contact) forces where there
+        # are any — at a tool's entry the first residual is the predictor's overlap with the
+        # tool, thousands of times the forces, and 1e-3 of it left the step out of balance
+        ref = self._f0 if load == 0.0 else min(self._f0, load)
+        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * ref:
             return int(PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE)
         if it >= self._max_it:
             return int(PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT)

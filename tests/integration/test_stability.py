@@ -14,8 +14,10 @@ ledger (tool work − plastic − friction work = elastic energy left, ≥ 0 up 
 
 The long cut (``cases/cutting_long.toml``, 6 mm; ``slow``, about 8 minutes) finishes with its
 chip resting on the uncut surface ahead of the tool (self-contact); F_c after the touch stays
-within the scatter of F_c before it, F_f within the larger of its scatter and 15 % (the test's
-docstring says why; docs/contact.md, "Measured on the long cut").
+within the scatter of F_c before it, F_f within the larger of its scatter and 15 % (it drifts
+down with the warming tool through the whole cut). With an adiabatic tool (no drift) both
+forces after the touch stay within the scatter of those before (docs/contact.md, "Measured on
+the long cut").
 
 The nearly incompressible elastic block (ν = 0.4999, Cook's membrane) runs with PPP on and off:
 both give finite displacements; PPP is what removes the pressure checkerboard
@@ -124,6 +126,19 @@ def test_the_edge_does_not_pass_between_the_particles_of_a_coarse_cut(tmp_path):
     assert summary["max_particle_depth_in_tool_m"] < 0.25 * scene.mesh.tip_size_m
 
 
+@pytest.mark.serial
+def test_a_stalled_newton_at_the_tools_entry_is_not_accepted(tmp_path):
+    """Draw 1 of the longer random cuts of seed 3 (v_c = 95 m/min, f = 0.13 mm, μ = 0.74,
+    Johnson–Cook, no heat) on a 12 mm workpiece: at the tool's entry the first residual of
+    step 2 is the predictor's overlap with the tool, and 1e-3 of it let a stalled Newton through
+    with a residual larger than the forces; the next step failed at every Δt (stopped at step
+    3 on the code before). The residual guard also holds against the contact forces now
+    (docs/model.md §5.6): the step is cut back and the cut goes on."""
+    draw = random_draws(10, seed=3, travel_roots=6)[1]
+    scene = config.load(DEMO, [*draw.overrides, "workpiece.width_m=12e-3", "cut.length_m=0.06e-3"])
+    assert_finished(scene, tmp_path, run(scene, tmp_path))
+
+
 #: Seeded draws of the property test (make test) and of the campaign (make test-slow).
 PROPERTY_DRAWS = random_draws(4, seed=2026, coarse=True, travel_roots=0.5)
 CAMPAIGN_DRAWS = random_draws(50, seed=1)  # the benchmark's campaign (docs/stability.md)
@@ -154,32 +169,59 @@ def stretch_statistics(travel, force, weights):
     return measurements.weighted_mean(force, weights), half
 
 
+def touch_statistics(folder):
+    """F_c and F_f over the stretch from 0.82 mm (the chip formed) to the first self-contact
+    and over the rest of the cut: ``{force: ((mean, half-width) before, (mean, half-width)
+    after)}``."""
+    rows = np.genfromtxt(folder / "forces.csv", delimiter=",", names=True)
+    s, contact = rows["tool_travel_m"], rows["self_contact_length_m"]
+    touch = s[np.flatnonzero(contact > 0.0)[0]]
+    w = measurements.travel_weights(s)
+    before, after = (s >= 0.82e-3) & (s < touch), s >= touch
+    return {
+        key: tuple(stretch_statistics(s[sel], rows[key][sel], w[sel]) for sel in (before, after))
+        for key in ("Fc_N", "Ff_N")
+    }
+
+
+def run_long_cut(tmp_path, overrides=()):
+    scene = config.load(LONG, ["output.fields=false", "output.png=false", *overrides])
+    assert_finished(scene, tmp_path, run(scene, tmp_path))
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["self_contacts"] >= 1
+    assert summary["tool_travel_m"] >= scene.cut.length_m * (1 - 1e-6)
+    return touch_statistics(tmp_path)
+
+
 @pytest.mark.slow
 @pytest.mark.serial
 def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
     """The chip curls back and touches the uncut surface ahead of the tool (``self_contacts``
     ≥ 1, up to the end); the cut finishes its 6 mm; F_c after the first touch differs from its
     mean between 0.82 mm (the chip formed) and the touch by less than the root sum of squares of
-    the two stretches' 95 % half-widths: the resting chip does not change the cut force beyond
-    its scatter. F_f falls by 8–12 % after the touch on every path measured (docs/contact.md),
-    beyond its scatter on some (the resting chip and the tool's heating over 6 mm are not
-    separated): its change is bounded by the larger of the scatter and 15 %, which a contact
-    gone wrong (a chip pressed into the surface, a lost contact) exceeds by far."""
-    scene = config.load(LONG, ["output.fields=false", "output.png=false"])
-    assert_finished(scene, tmp_path, run(scene, tmp_path))
-    summary = json.loads((tmp_path / "summary.json").read_text())
-    assert summary["self_contacts"] >= 1
-    assert summary["tool_travel_m"] >= scene.cut.length_m * (1 - 1e-6)
-    rows = np.genfromtxt(tmp_path / "forces.csv", delimiter=",", names=True)
-    s, contact = rows["tool_travel_m"], rows["self_contact_length_m"]
-    touch = s[np.flatnonzero(contact > 0.0)[0]]
-    w = measurements.travel_weights(s)
-    before, after = (s >= 0.82e-3) & (s < touch), s >= touch
+    the two stretches' 95 % half-widths. F_f falls through the whole cut with the conducting
+    tool (16–23 N/mm before and after the touch; the tool and the interface keep warming,
+    docs/contact.md), so its change between the two stretches is the drift over their 2.6 mm
+    apart, beyond its scatter: it is bounded by the larger of the scatter and 15 %, which a
+    contact gone wrong (a chip pressed into the surface, a lost contact) exceeds by far. The
+    next test separates the touch from the drift."""
     for key, share in (("Fc_N", 0.0), ("Ff_N", 0.15)):
-        (m_b, h_b), (m_a, h_a) = (
-            stretch_statistics(s[sel], rows[key][sel], w[sel]) for sel in (before, after)
-        )
+        (m_b, h_b), (m_a, h_a) = run_long_cut(tmp_path)[key]
         assert abs(m_a - m_b) <= max(math.hypot(h_b, h_a), share * m_b), (key, m_b, h_b, m_a, h_a)
+
+
+@pytest.mark.slow
+@pytest.mark.serial
+def test_the_resting_chip_leaves_the_forces_of_a_cut_with_an_adiabatic_tool(tmp_path):
+    """The long cut with an adiabatic tool (``physics.tool_conduction = false``): nothing warms
+    through the cut but the chip's own zone (its hottest point reaches its plateau by 1.5 mm),
+    so what the touch changes is the touch's. Both forces after it stay within the root sum of
+    squares of the two stretches' half-widths of their means before it (measured on
+    `12462ad`: F_f 474 ± 9 → 480 ± 11 N, F_c 1144 ± 52 → 1104 ± 490 N)."""
+    stats = run_long_cut(tmp_path, ["physics.tool_conduction=false"])
+    for key in ("Fc_N", "Ff_N"):
+        (m_b, h_b), (m_a, h_a) = stats[key]
+        assert abs(m_a - m_b) <= math.hypot(h_b, h_a), (key, m_b, h_b, m_a, h_a)
 
 
 @pytest.mark.slow
