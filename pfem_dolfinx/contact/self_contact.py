@@ -48,7 +48,9 @@ per step (predictive: the boundary cannot fold within one step, whatever the mot
 
 Heat crosses a closed contact through the conductance h_c of the tool interface, explicitly (the
 temperatures of the start of the step): node i gains h_c A_i (T_p − T_i), the segment's end
-points lose it with the weights (1 − ξ, ξ): conservative by construction.
+points lose it with the weights (1 − ξ, ξ): conservative by construction. Over a step each pair
+exchanges at most what its two lumped capacities would on their own (:meth:`SelfContact.
+conduction`), so the explicit exchange cannot overshoot.
 
 In parallel every rank gathers the positions of the boundary nodes (a few hundred: cheap) and
 evaluates the contact of the whole boundary; each keeps the values of its own boundary nodes.
@@ -337,17 +339,48 @@ class SelfContact:
         """Width of the smoothed onset of the repulsion: the tool's, at least 5 % of δ."""
         return np.maximum(self.params.smoothing_m, 0.05 * delta)
 
-    def conduction(self, T_blocks: np.ndarray, h_c: float) -> np.ndarray:
+    def conduction(
+        self,
+        T_blocks: np.ndarray,
+        h_c: float,
+        capacity: np.ndarray | None = None,
+        dt: float | None = None,
+    ) -> np.ndarray:
         """Heat power (W per m depth) each of this rank's boundary blocks gains through the
-        closed self-contacts of the last evaluation, from its temperatures ``T_blocks`` (K)."""
+        closed self-contacts of the last evaluation, from its temperatures ``T_blocks`` (K).
+
+        With the blocks' lumped heat capacities ``capacity`` (J/K per m depth) and the step
+        ``dt``, each pair exchanges over the step what its two capacities would, coupled by the
+        conductance G = h_c A_i alone: the node's C_i and the facing point's C_p (1/C_p =
+        (1 − ξ)²/C_a + ξ²/C_b, the capacity its interpolated temperature sees), so that the
+        temperature difference decays as exp(−G t / C), 1/C = 1/C_i + 1/C_p, and the mean power
+        is G ΔT (1 − e^{−x})/x with x = G dt / C: G ΔT where x ≪ 1, never more than what
+        equalizes the two (the plain explicit exchange overshoots once x > 2: a boundary node
+        of a small cell under the chip's hot face at h_c = 1e7 W/m²K went to −129 °C). A node in
+        m pairs (as the node, or as a segment's end) lends each pair C/m, so that all its pairs
+        together cannot overshoot either.
+        """
         st = self.state
         out = np.zeros(self._near.shape[0])
         if st is None or st.nodes.size == 0:
             return out[self.block_input]
-        (T,) = self._gather(T_blocks)
+        if capacity is None:
+            (T,) = self._gather(T_blocks)
+        else:
+            T, C = self._gather(T_blocks, capacity)
         a, b = self.edges[st.segments, 0], self.edges[st.segments, 1]
         T_p = (1.0 - st.xi) * T[a] + st.xi * T[b]
-        q = h_c * st.length * (T_p - T[st.nodes])
+        G = h_c * st.length
+        q = G * (T_p - T[st.nodes])
+        if capacity is not None and dt is not None and dt > 0.0:
+            # a node in m pairs (as the node or as a segment's end) lends each a share C/m
+            n = C.size
+            m = (np.bincount(st.nodes, minlength=n) + np.bincount(a, st.xi < 1.0, minlength=n)
+                 + np.bincount(b, st.xi > 0.0, minlength=n))  # fmt: skip
+            C = C / np.maximum(m, 1)
+            inv_p = (1.0 - st.xi) ** 2 / C[a] + st.xi**2 / C[b]
+            x = G * dt * (1.0 / C[st.nodes] + inv_p)
+            q *= np.where(x > 1e-12, -np.expm1(-x) / np.maximum(x, 1e-12), 1.0)
         np.add.at(out, st.nodes, q)
         np.add.at(out, a, -(1.0 - st.xi) * q)
         np.add.at(out, b, -st.xi * q)

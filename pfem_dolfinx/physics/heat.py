@@ -24,7 +24,7 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
 import basix.ufl
 import numpy as np
 import ufl
-from dolfinx import fem
+from dolfinx import fem, la
 from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
@@ -79,6 +79,7 @@ class HeatForms:
         self.Q_src = ufl.Coefficient(ufl.FunctionSpace(domain, self.DG0)) if source else None
         self.q_in = ufl.Coefficient(Q) if boundary_source else None
         self.robin = robin
+        self.lumped = lumped
         self.beta = ufl.Coefficient(Q) if robin else None
         self.T_far = ufl.Coefficient(Q) if robin else None
         self.k = {n: ufl.Constant(domain) for n in ("rho_c", "k", "dt", "q_out")}
@@ -155,13 +156,18 @@ class HeatStep:
         self.T_n = fem.Function(self.space, name="T")  # the converged temperature
         self.T_n.x.array[:] = T0_K
         self.T.x.array[:] = self.T_n.x.array
+        # what the capacity term starts from: T_n, plus the nodal heat inputs of the step
+        # (:attr:`nodal_power`) as temperature, exactly, since the capacity is lumped
+        self.T_start = fem.Function(self.space, name="T_start")
+        self.nodal_power: np.ndarray | None = None
+        self._lumped = forms.lumped
         self.constants = {
             "rho_c": fem.Constant(domain, float(rho_c)),
             "k": fem.Constant(domain, float(k)),
             "dt": fem.Constant(domain, 1.0),
             "q_out": fem.Constant(domain, float(flux[1]) if flux is not None else 0.0),
         }
-        coefficients = {forms.T: self.T, forms.T_n: self.T_n}
+        coefficients = {forms.T: self.T, forms.T_n: self.T_start}
         if forms.Q_src is not None:
             coefficients[forms.Q_src] = source
         if forms.q_in is not None:
@@ -219,8 +225,22 @@ class HeatStep:
         self.solver.destroy()
 
     def solve(self, dt: float) -> int:
-        """Advance T by dt from T_n; returns the SNES iterations (raises on failure)."""
+        """Advance T by dt from T_n, with the heat :attr:`nodal_power` (W per m depth per dof,
+        or None) entering at its nodes; returns the SNES iterations (raises on failure).
+
+        A nodal power P_i over the step is the temperature P_i Δt / C_i added to the start of
+        the step (C_i the lumped capacity, :meth:`nodal_capacity`): with the lumped capacity
+        term C_i (T_i − T_start,i)/Δt that is the same equation, to round-off. It enters node i
+        and nothing else (a boundary integral of it as a flux would give each neighbour a share:
+        a node next to one that loses heat would cool below everything around it).
+        """
         self.constants["dt"].value = dt
+        self.T_start.x.array[:] = self.T_n.x.array
+        if self.nodal_power is not None:
+            if not self._lumped:
+                raise ValueError("a nodal heat input needs the lumped capacity (HeatForms)")
+            self.T_start.x.array[:] += self.nodal_power * dt / self.nodal_capacity()
+            self.T_start.x.scatter_forward()
         return self.solver.solve().iterations
 
     def restore(self) -> None:
@@ -238,6 +258,21 @@ class HeatStep:
         """Centroid temperature (K) of T (``new``) or T_n per local cell: the mean of P1 nodes."""
         f = self.T if new else self.T_n
         return f.x.array[self._cell_dofs].mean(axis=1)
+
+    def nodal_capacity(self) -> np.ndarray:
+        """Lumped heat capacity ρc ∫ φ_i dA of each P1 dof (J K⁻¹ per m depth), owned and
+        ghosts, at the current geometry: the capacity the lumped heat step gives each node."""
+        V = self.T.function_space
+        n_cells = V.mesh.topology.index_map(V.mesh.topology.dim).size_local
+        dofs = self._cell_dofs[:n_cells]
+        p = V.tabulate_dof_coordinates()[dofs][..., :2]
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        third = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) / 6.0
+        c = fem.Function(V)
+        np.add.at(c.x.array, dofs.ravel(), np.repeat(third, 3))
+        c.x.scatter_reverse(la.InsertMode.add)
+        c.x.scatter_forward()
+        return float(self.constants["rho_c"].value) * c.x.array
 
     def max_temperature(self) -> float:
         comm = self.T.function_space.mesh.comm

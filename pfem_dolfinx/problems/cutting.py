@@ -309,13 +309,17 @@ class Cutting(PfemProblem):
                               predicted=self.predictor == "velocity")  # fmt: skip
         if self.self_contact is not None and mesh.heat is not None:
             # heat across the closed self-contacts, from the temperatures of the step's start
-            T = mesh.heat.T_n.x.array[mesh.block_to_T[found.blocks]]
-            q = self.self_contact.conduction(T, self.scene.tool.contact_conductance_W_per_m2K)
-            found.heat_in = found.heat_in + q
-            if mesh.heat_in is not None:
-                mesh.heat_in.x.array[mesh.block_to_T[found.blocks]] += q / np.maximum(
-                    found.length, 1e-300
-                )
+            T_dofs = mesh.block_to_T[found.blocks]
+            closed = self.self_contact.state is not None and self.self_contact.state.nodes.size
+            C = mesh.heat.nodal_capacity()[T_dofs] if closed else None  # the same on all ranks
+            q = self.self_contact.conduction(mesh.heat.T_n.x.array[T_dofs],
+                                             self.scene.tool.contact_conductance_W_per_m2K,
+                                             capacity=C, dt=dt)  # fmt: skip
+            # at the nodes themselves (HeatStep.nodal_power): it draws heat from the hot side
+            power = np.zeros_like(mesh.heat.T_n.x.array) if closed else None
+            if closed:
+                power[T_dofs] = q
+            mesh.heat.nodal_power = power
         return StepSolve(iterations=found.iterations, contact=found)
 
     def solve_heat(self, mesh: Any, solved: StepSolve, t: float, dt: float) -> int:

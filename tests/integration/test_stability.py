@@ -41,6 +41,7 @@ from pfem_dolfinx.analysis import measurements
 from pfem_dolfinx.analysis.runner import run_scene
 from pfem_dolfinx.errors import RunFailed
 from pfem_dolfinx.studies.stability import STABILITY_CASES, STABILITY_TRAVEL, random_draws
+from pfem_dolfinx.units import ZERO_C_IN_K
 
 ROOT = Path(__file__).resolve().parents[2]
 DEMO = ROOT / "cases" / "cutting_demo.toml"
@@ -190,6 +191,10 @@ def run_long_cut(tmp_path, overrides=()):
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["self_contacts"] >= 1
     assert summary["tool_travel_m"] >= scene.cut.length_m * (1 - 1e-6)
+    if scene.physics.thermal:  # no node colder than the coldest body it touches (T0 = 20 °C)
+        last = sorted(tmp_path.glob("checkpoint_*.npz"))[-1]
+        T_min = float(np.load(last)["field_T"].min()) - ZERO_C_IN_K
+        assert T_min >= scene.initial.temperature_C - 0.5, T_min
     return touch_statistics(tmp_path)
 
 
@@ -204,7 +209,10 @@ def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
     docs/contact.md), so its change between the two stretches is the drift over their 2.6 mm
     apart, beyond its scatter: it is bounded by the larger of the scatter and 15 %, which a
     contact gone wrong (a chip pressed into the surface, a lost contact) exceeds by far. The
-    next test separates the touch from the drift."""
+    next test separates the touch from the drift. No node of the final field is colder than
+    20 °C (the heat across the closed contact once cooled a node to −129 °C: the exchange is
+    limited to what the two lumped capacities would swap and enters at the nodes themselves,
+    docs/contact.md)."""
     for key, share in (("Fc_N", 0.0), ("Ff_N", 0.15)):
         (m_b, h_b), (m_a, h_a) = run_long_cut(tmp_path)[key]
         assert abs(m_a - m_b) <= max(math.hypot(h_b, h_a), share * m_b), (key, m_b, h_b, m_a, h_a)

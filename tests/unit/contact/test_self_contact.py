@@ -318,3 +318,28 @@ def test_a_node_under_a_convex_corner_is_pushed_continuously_along_its_nearest_p
     (left, f_mid), (centre, _), (right, _) = side
     assert abs(centre) <= 1e-9 * f_mid
     assert abs(right - left) <= 0.01 * f_mid
+
+
+@pytest.mark.parametrize("x_scale", [1e-6, 1e3])
+def test_heat_across_a_closed_contact_never_overshoots(x_scale):
+    """The same hot block under the cold plate, with lumped capacities C and a step dt: where
+    h_c A dt / C ≪ 1 the exchange is the plain h_c A_i ΔT (to 1e-5 relative); where it is 1e3
+    (tiny capacities, the explicit exchange would swing each node far past the other side's
+    temperature) every node's temperature after the step, T + q dt / C, stays between the two
+    bodies' 300 and 400 K, and the heat is still conserved."""
+    pts, edges, top, n_a = square_under_plate(gap=0.2)
+    length = tributary(pts, edges)
+    c = bound(pts, edges, PARAMS)
+    evaluate(c, pts, np.zeros_like(pts), length)
+    T = np.where(np.arange(len(pts)) < n_a, 400.0, 300.0)
+    h_c, dt = 1e4, 1.0
+    capacity = np.full(len(pts), h_c * length[top].max() * dt / x_scale)
+    plain = c.conduction(T, h_c)
+    q = c.conduction(T, h_c, capacity=capacity, dt=dt)
+    assert abs(q.sum()) <= 1e-12 * np.abs(q).sum()
+    if x_scale < 1.0:
+        np.testing.assert_allclose(q, plain, rtol=1e-5, atol=1e-12 * np.abs(plain).max())
+    else:
+        T_new = T + q * dt / capacity
+        assert np.all(T_new >= 300.0 - 1e-9) and np.all(T_new <= 400.0 + 1e-9)
+        assert np.any(np.abs(plain * dt / capacity) > 100.0)  # the plain exchange would swing

@@ -52,3 +52,35 @@ def test_no_undershoot_next_to_a_sharp_source():
     heat = HeatStep(m, rho_c=3.5e6, k=14.0, T0_K=293.15, source=q)
     heat.solve(1e-6)  # Δt ≪ ρc h²/k ≈ 1e3 s: the consistent matrix would undershoot
     assert heat.T.x.array.min() >= 293.15 - 1e-9
+
+
+@pytest.mark.serial
+def test_a_nodal_heat_sink_cools_its_own_node_only():
+    """A boundary node that loses heat (a closed self-contact draws it from its hot side) as a
+    nodal power (``HeatStep.nodal_power``): that node alone cools, by exactly its power × Δt /
+    its lumped capacity (k = 0), and heat is conserved to round-off. The same input as a
+    boundary flux (the consistent rule of the friction heat) gives each neighbour along the
+    boundary a share: the neighbour of a sink then cools below every temperature around it
+    (the long cut's −129 °C node, docs/contact.md)."""
+    m = mesh.create_unit_square(MPI.COMM_SELF, 8, 8)
+    V = fem.functionspace(m, ("Lagrange", 1))
+    x = V.tabulate_dof_coordinates()[:, :2]
+    node = int(np.argmin(np.linalg.norm(x - [0.5, 0.0], axis=1)))  # bottom side, ℓ = 1/8
+    rho_c, dt, power, T0 = 2.0, 0.25, -3.0, 400.0  # power: W per m depth into the node
+    nodal = HeatStep(m, rho_c=rho_c, k=0.0, T0_K=T0)
+    nodal.nodal_power = np.zeros(x.shape[0])
+    nodal.nodal_power[node] = power
+    nodal.solve(dt)
+    capacity = nodal.nodal_capacity()
+    flux = fem.Function(V)
+    flux.x.array[node] = power / (1.0 / 8.0)  # per length of its tributary boundary
+    spread = HeatStep(m, rho_c=rho_c, k=0.0, T0_K=T0, boundary_source=flux)
+    spread.solve(dt)
+    for heat in (nodal, spread):
+        stored = np.dot(capacity, heat.T.x.array - T0)
+        np.testing.assert_allclose(stored, power * dt, rtol=1e-12)
+    others = np.arange(x.shape[0]) != node
+    np.testing.assert_allclose(nodal.T.x.array[node] - T0, power * dt / capacity[node], rtol=1e-12)
+    np.testing.assert_allclose(nodal.T.x.array[others], T0, rtol=0, atol=1e-12)
+    neighbours = others & (np.abs(x[:, 1]) < 1e-12) & (np.abs(x[:, 0] - 0.5) < 0.13)
+    assert neighbours.sum() == 2 and np.all(spread.T.x.array[neighbours] < T0 - 1e-3)
