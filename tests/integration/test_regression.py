@@ -6,7 +6,9 @@ friction, remeshing every step), an upsetting with penalty platens and heat, and
 the recordings in ``tests/data/regression/``, relative to the largest value of each column:
 1e-10 for the history (time, travel, Δt, forces and their parts), 1e-8 for the diagnostics,
 exact for the particle and iteration counts. Serial runs compare with the serial recording,
-``mpiexec -n 2`` runs with the 2-rank one (the two differ by roundoff in the order of sums).
+``mpiexec -n 2`` runs with the 2-rank one (the two differ by roundoff in the order of sums),
+to the looser tolerance of ``PARALLEL_TOL`` (below: MUMPS's parallel factorization is not
+bitwise reproducible from run to run).
 
 The recordings were first written before the package redesign (commit acf85fc), which changed
 no result; they are written again only for a deliberate change of results, named in
@@ -55,6 +57,15 @@ COUNTS = ("particles", "newton_iterations")
 # differ there by up to 7e-10, because some are sums of roundoff-level terms (the area change
 # of a remesh is ~1e-16 of the area) whose order MPI reductions do not fix.
 HISTORY = ("time_s", "tool_travel_m", "dt_s", "Fc_N", "Ff_N")
+# Two 2-rank runs of the same code are not equal to the last digits either: MUMPS schedules its
+# parallel factorization dynamically, so the order of its sums, and the iterates' last digits
+# (1e-14 relative), change with the load of the machine. On the cut they can grow through a
+# step whose contact set changes between iterates: of fourteen 2-rank runs of the 0.1 mm demo
+# on a loaded machine three took 8 instead of 9 iterations at step 34, and their forces then
+# differ by 1.5e-6 of the force scale. A 2-rank run is compared to its recording to 1e-4 of each
+# column's scale with one Newton iteration more or less per step; the serial recording, which
+# is deterministic, keeps the tolerances above.
+PARALLEL_TOL = 1e-4
 
 
 @pytest.mark.mpi
@@ -82,7 +93,11 @@ def test_force_history_equals_the_recording(name):
     ref = np.genfromtxt(reference, delimiter=",", names=True)
     assert rows.shape == ref.shape
     force_scale = float(np.max(np.abs([ref["Fc_N"], ref["Ff_N"]])))
+    parallel = comm.size > 1
     for key in ref.dtype.names:
+        if key == "newton_iterations" and parallel:
+            assert np.all(np.abs(rows[key] - ref[key]) <= 1), key
+            continue
         if key in COUNTS:
             np.testing.assert_array_equal(rows[key], ref[key], err_msg=key)
             continue
@@ -93,6 +108,7 @@ def test_force_history_equals_the_recording(name):
         # a force column relative to the run's forces (a zero force is roundoff, ~1e-11 N)
         scale = force_scale if key.startswith(("Fc", "Ff")) else np.max(np.abs(ref[key][finite]))
         tol = 1e-10 if key in HISTORY or key.startswith(("Fc_", "Ff_")) else 1e-8
+        tol = PARALLEL_TOL if parallel else tol
         np.testing.assert_allclose(
             rows[key][finite], ref[key][finite], rtol=0, atol=tol * scale, err_msg=key
         )
