@@ -84,3 +84,37 @@ def test_a_nodal_heat_sink_cools_its_own_node_only():
     np.testing.assert_allclose(nodal.T.x.array[others], T0, rtol=0, atol=1e-12)
     neighbours = others & (np.abs(x[:, 1]) < 1e-12) & (np.abs(x[:, 0] - 0.5) < 0.13)
     assert neighbours.sum() == 2 and np.all(spread.T.x.array[neighbours] < T0 - 1e-3)
+
+
+@pytest.mark.serial
+@pytest.mark.xfail(
+    strict=False, reason="FFCx 0.11 miscompiles a default-rule facet term beside two custom ones"
+)
+def test_three_boundary_heat_terms_assemble_as_their_sum():
+    """The friction input (default rule), the lumped conductance and a nodal input (both on the
+    facets' end points): each pair assembles as the sum of its terms, all three do not (0.29
+    on random data, docs/stabilizations.md); why the nodal input of a self-contact goes through
+    the start-of-step temperature (``HeatStep.nodal_power``), not a form term. XPASS once FFCx
+    is fixed."""
+    from pfem_dolfinx.forms import boundary_heat_input, lumped_robin
+
+    m = mesh.create_unit_square(MPI.COMM_SELF, 4, 4)
+    V = fem.functionspace(m, ("Lagrange", 1))
+    rng = np.random.default_rng(0)
+    f = {k: fem.Function(V) for k in ("q", "qn", "beta", "T_far", "T")}
+    for v in f.values():
+        v.x.array[:] = rng.random(v.x.array.size)
+    w, ds = ufl.TestFunction(V), ufl.ds(m)
+    ends = {
+        "quadrature_rule": "custom",
+        "quadrature_points": np.array([[0.0], [1.0]]),
+        "quadrature_weights": np.array([0.5, 0.5]),
+    }
+    terms = [
+        boundary_heat_input(f["q"], w, ds),
+        lumped_robin(f["beta"], f["T"], f["T_far"], w, ds),
+        -f["qn"] * w * ds(metadata=ends),
+    ]
+    parts = sum(fem.assemble_vector(fem.form(t)).array for t in terms)
+    whole = fem.assemble_vector(fem.form(terms[0] + terms[1] + terms[2])).array
+    np.testing.assert_allclose(whole, parts, rtol=0, atol=1e-12)
