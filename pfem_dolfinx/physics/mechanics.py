@@ -204,10 +204,9 @@ class MechanicsStep:
         petsc_options: Scene PETSc options (prefix ``pfem_mech_``).
         e_u: Newton stops when the last correction of Δu is at most e_u ‖Δu‖ ...
         e_p: ... and that of p at most e_p ‖p‖ (docs/model.md §5, the paper's 1e-3) ...
-        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate, and is
-            at most this factor times the norm of the nodal forces (contact) where there are
-            any. It also stops (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by
-            residual).
+        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate (and is
+            below the norm of the nodal forces, contact, where there are any). It also stops
+            (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by residual).
         timers: Wall-time accounting; the constitutive update and the assemblies are timed as
             parts of the caller's ``mechanics`` phase.
     """
@@ -549,11 +548,12 @@ class MechanicsStep:
         )
         du, u, dp, p, load = np.sqrt(sums)
         e_u, e_p, guard = self.tolerances
-        # the guard's reference: the first residual, and the nodal (contact) forces where there
-        # are any — at a tool's entry the first residual is the predictor's overlap with the
-        # tool, thousands of times the forces, and 1e-3 of it left the step out of balance
-        ref = self._f0 if load == 0.0 else min(self._f0, load)
-        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * ref:
+        # and never a residual larger than the nodal (contact) forces themselves: at a tool's
+        # entry the first residual is the predictor's overlap with the tool, thousands of times
+        # the forces, and 1e-3 of it let a stalled iterate through, out of balance by more than
+        # the forces (docs/model.md §5.6)
+        balanced = load == 0.0 or fnorm <= load
+        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * self._f0 and balanced:
             return int(PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE)
         if it >= self._max_it:
             return int(PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT)
