@@ -160,6 +160,7 @@ class HeatStep:
         # (:attr:`nodal_power`) as temperature, exactly, since the capacity is lumped
         self.T_start = fem.Function(self.space, name="T_start")
         self.nodal_power: np.ndarray | None = None
+        self.nodal_capacity_of_step: np.ndarray | None = None  # the capacities it was sized by
         self._lumped = forms.lumped
         self.constants = {
             "rho_c": fem.Constant(domain, float(rho_c)),
@@ -239,7 +240,9 @@ class HeatStep:
         if self.nodal_power is not None:
             if not self._lumped:
                 raise ValueError("a nodal heat input needs the lumped capacity (HeatForms)")
-            self.T_start.x.array[:] += self.nodal_power * dt / self.nodal_capacity()
+            C = self.nodal_capacity_of_step
+            C = self.nodal_capacity() if C is None else C
+            self.T_start.x.array[:] += self.nodal_power * dt / np.maximum(C, 1e-300)
             self.T_start.x.scatter_forward()
         return self.solver.solve().iterations
 

@@ -307,22 +307,32 @@ class Cutting(PfemProblem):
             bodies["self"] = self.self_contact
         found = solve_contact(mesh, bodies, bcs, t, dt, to_workpiece=self.to_workpiece,
                               predicted=self.predictor == "velocity")  # fmt: skip
-        if self.self_contact is not None and mesh.heat is not None:
-            # heat across the closed self-contacts, from the temperatures of the step's start
-            T_dofs = mesh.block_to_T[found.blocks]
-            closed = self.self_contact.state is not None and self.self_contact.state.nodes.size
-            C = mesh.heat.nodal_capacity()[T_dofs] if closed else None  # the same on all ranks
-            q = self.self_contact.conduction(mesh.heat.T_n.x.array[T_dofs],
-                                             self.scene.tool.contact_conductance_W_per_m2K,
-                                             capacity=C, dt=dt)  # fmt: skip
-            # at the nodes themselves (HeatStep.nodal_power): it draws heat from the hot side
-            power = np.zeros_like(mesh.heat.T_n.x.array) if closed else None
-            if closed:
-                power[T_dofs] = q
-            mesh.heat.nodal_power = power
         return StepSolve(iterations=found.iterations, contact=found)
 
+    def _self_contact_heat(self, mesh: Any, found: Any, dt: float) -> None:
+        """Heat across the closed self-contacts, from the temperatures of the step's start, at
+        the nodes themselves (``HeatStep.nodal_power``). The capacities of its limiter are those
+        of the geometry the heat step solves on, so that no node's change can exceed the
+        limit (a cell squeezed between the mechanical iterates once sent a node to 3.6e9 °C
+        through a capacity taken before the squeeze)."""
+        heat = mesh.heat
+        heat.nodal_power = None
+        st = self.self_contact.state
+        if st is None or st.nodes.size == 0:  # the same on all ranks (gathered pairs)
+            return
+        T_dofs = mesh.block_to_T[found.blocks]
+        C = heat.nodal_capacity()
+        q = self.self_contact.conduction(heat.T_n.x.array[T_dofs],
+                                         self.scene.tool.contact_conductance_W_per_m2K,
+                                         capacity=C[T_dofs], dt=dt)  # fmt: skip
+        power = np.zeros_like(heat.T_n.x.array)
+        power[T_dofs] = q
+        heat.nodal_power = power
+        heat.nodal_capacity_of_step = C
+
     def solve_heat(self, mesh: Any, solved: StepSolve, t: float, dt: float) -> int:
+        if self.self_contact is not None:
+            self._self_contact_heat(mesh, solved.contact, dt)
         if not self.bodies:
             return mesh.heat.solve(dt)
         found = solved.contact
