@@ -148,10 +148,12 @@ class PfemProblem:
     ``limit_motion`` (Δt such that no cell's nodes move more than ``time.motion_fraction`` of
     its mean edge per step), ``rescue_after`` (failed attempts of one step before a rescue
     remesh, or None), ``checkpoints`` (the problem can restart from a checkpoint),
-    ``remeshing`` (the particles are remeshed, and a step whose boundary folds is cut back).
+    ``remeshing`` (the particles are remeshed, and a step whose boundary folds is cut back),
+    ``contact_guard`` (Newton's residual guard holds against the contact forces too).
     """
 
     predictor = "velocity"
+    contact_guard = False
     limit_motion = True
     rescue_after: int | None = 3
     checkpoints = False
@@ -320,6 +322,7 @@ class PfemAnalysis:
             e_u=solver.e_u,
             e_p=solver.e_p,
             residual_guard=solver.residual_guard,
+            contact_guard=problem.contact_guard,
             petsc_mechanics=dict(solver.petsc_mechanics),
             thermal=scene.physics.thermal,
             rho_c=mat.density_kg_per_m3 * mat.specific_heat_J_per_kgK,

@@ -44,6 +44,7 @@ class MeshSettings:
         e_u: Relative increment tolerance on Δu.
         e_p: Relative increment tolerance on p.
         residual_guard: Residual reduction required with the increment test.
+        contact_guard: The residual guard holds against the contact forces too (cutting).
         petsc_mechanics: Scene PETSc options of the mechanical solve (prefix ``pfem_mech_``).
         thermal: Whether the mesh carries a heat step.
         rho_c: Volumetric heat capacity ρ c of the workpiece (J m⁻³ K⁻¹).
@@ -65,6 +66,7 @@ class MeshSettings:
     petsc_heat: dict[str, Any]
     T0_K: float
     thermal_expansion_per_K: float = 0.0
+    contact_guard: bool = False
 
 
 class MeshContext:
@@ -113,6 +115,7 @@ class MeshContext:
             e_u=settings.e_u,
             e_p=settings.e_p,
             residual_guard=settings.residual_guard,
+            contact_guard=settings.contact_guard,
             timers=timers,
         )
         W, V = self.step.W, self.step.V

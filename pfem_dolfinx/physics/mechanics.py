@@ -204,9 +204,10 @@ class MechanicsStep:
         petsc_options: Scene PETSc options (prefix ``pfem_mech_``).
         e_u: Newton stops when the last correction of Δu is at most e_u ‖Δu‖ ...
         e_p: ... and that of p at most e_p ‖p‖ (docs/model.md §5, the paper's 1e-3) ...
-        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate (and is
-            below the norm of the nodal forces, contact, where there are any). It also stops
-            (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by residual).
+        residual_guard: ... and ‖F‖ has dropped by this factor from the first iterate. It also
+            stops (converged) when ‖F‖ ≤ 1e-10 ‖F₀‖ (a step from rest converges by residual).
+        contact_guard: ... and, where there are nodal (contact) forces, ‖F‖ is at most
+            residual_guard times their norm as well (a cut: docs/model.md §5.6).
         timers: Wall-time accounting; the constitutive update and the assemblies are timed as
             parts of the caller's ``mechanics`` phase.
     """
@@ -224,11 +225,13 @@ class MechanicsStep:
         e_u: float = 1e-3,
         e_p: float = 1e-3,
         residual_guard: float = 1e-3,
+        contact_guard: bool = False,
         timers: Timers | None = None,
     ) -> None:
         self.domain = domain
         self.timers = timers
         self.tolerances = (e_u, e_p, residual_guard)
+        self.contact_guard = contact_guard
         self.model = model
         # absolute residual floor (N per m depth): roundoff of an unloaded body, far below any
         # load: 1e-12 μ times the body's extent
@@ -548,12 +551,12 @@ class MechanicsStep:
         )
         du, u, dp, p, load = np.sqrt(sums)
         e_u, e_p, guard = self.tolerances
-        # and never a residual larger than the nodal (contact) forces themselves: at a tool's
+        # with contact_guard, the reference is also the nodal (contact) forces: at a tool's
         # entry the first residual is the predictor's overlap with the tool, thousands of times
         # the forces, and 1e-3 of it let a stalled iterate through, out of balance by more than
         # the forces (docs/model.md §5.6)
-        balanced = load == 0.0 or fnorm <= load
-        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * self._f0 and balanced:
+        ref = min(self._f0, load) if self.contact_guard and load > 0.0 else self._f0
+        if du <= e_u * u and dp <= e_p * p and fnorm <= guard * ref:
             return int(PETSc.SNES.ConvergedReason.CONVERGED_SNORM_RELATIVE)
         if it >= self._max_it:
             return int(PETSc.SNES.ConvergedReason.DIVERGED_MAX_IT)

@@ -168,6 +168,10 @@ def initial_cloud(setup: CutSetup):
 class Cutting(PfemProblem):
     """The cut of a scene of kind ``cutting`` (module docstring)."""
 
+    # at the tool's entry the first residual is the predictor's overlap with the tool
+    # (docs/model.md §5.6); the Coulomb-platen upsetting keeps the plain guard (its sluggish
+    # 12-iteration steps cut back under this one, and its Δt does not grow back)
+    contact_guard = True
     checkpoints = True
 
     def __init__(self, scene: Scene, comm: MPI.Intracomm) -> None:
