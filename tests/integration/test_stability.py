@@ -205,7 +205,7 @@ def test_long_cut_finishes_with_the_chip_resting_on_the_workpiece(tmp_path):
     ≥ 1, up to the end); the cut finishes its 6 mm; F_c after the first touch differs from its
     mean between 0.82 mm (the chip formed) and the touch by less than the root sum of squares of
     the two stretches' 95 % half-widths. F_f falls through the whole cut with the conducting
-    tool (50 and 18 N/mm before and after the touch; the tool and the interface keep warming,
+    tool (50 and 22 N/mm before and after the touch; the tool and the interface keep warming,
     docs/contact.md), so its change between the two stretches is the drift over their 2.6 mm
     apart, beyond its scatter: it is bounded by the larger of the scatter and 15 %, which a
     contact gone wrong (a chip pressed into the surface, a lost contact) exceeds by far. The
@@ -225,7 +225,7 @@ def test_the_resting_chip_leaves_the_forces_of_a_cut_with_an_adiabatic_tool(tmp_
     through the cut but the chip's own zone (its hottest point reaches its plateau by 1.5 mm),
     so what the touch changes is the touch's. Both forces after it stay within the root sum of
     squares of the two stretches' half-widths of their means before it (measured on
-    `5af552c`: F_f 472 ± 10 → 480 ± 10 N, F_c 1157 ± 14 → 1128 ± 62 N)."""
+    the final code of issue 14: F_f 472 ± 10 → 480 ± 9 N, F_c 1157 ± 14 → 1129 ± 55 N)."""
     stats = run_long_cut(tmp_path, ["physics.tool_conduction=false"])
     for key in ("Fc_N", "Ff_N"):
         (m_b, h_b), (m_a, h_a) = stats[key]
