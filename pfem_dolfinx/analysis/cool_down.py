@@ -86,7 +86,7 @@ def cool_down(
         T_far.x.array[:] = T0_K
         if mesh.heat_in is not None:
             mesh.heat_in.x.array[:] = 0.0  # no friction heat without the tool
-        mesh.heat.nodal_power = None  # nor any self-contact exchange once released
+        mesh.heat.set_nodal_power(None)  # nor any self-contact exchange once released
     mesh.velocity = None
     step = mesh.step
     stress = float(np.max(np.abs(step.state_n.tau_dev), initial=0.0))

@@ -27,6 +27,14 @@ __all__ = [
 _SQRT3 = float(np.sqrt(3.0))
 
 
+def orientation(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Twice the signed area of the triangles (p, q, r), broadcasting over leading axes (> 0:
+    counter-clockwise)."""
+    return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0]
+    )
+
+
 def segment_crossings(x: npt.NDArray[np.float64], segments: npt.ArrayLike) -> int:
     """Number of pairs of non-adjacent boundary segments that intersect (a folded boundary).
 
@@ -56,10 +64,7 @@ def segment_crossings(x: npt.NDArray[np.float64], segments: npt.ArrayLike) -> in
         | (seg[i, 1] == seg[j, 1])
     )
     i, j = i[~shared], j[~shared]
-
-    def orient(p, q, r):
-        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
-
+    orient = orientation
     d1 = orient(a[i], b[i], a[j])
     d2 = orient(a[i], b[i], b[j])
     d3 = orient(a[j], b[j], a[i])

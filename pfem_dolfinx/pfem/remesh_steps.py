@@ -24,6 +24,7 @@ from pfem_dolfinx.pfem.geometry import (
     ccw_cells,
     cell_quality,
     locate,
+    orientation,
     signed_areas,
     triangle_area_abs,
     unique_edges,
@@ -302,12 +303,7 @@ def _crosses_boundary(
     end with the boundary segment it replaces (``split``, index pairs)."""
     seg = cloud.boundary_index()
     a, b = cloud.x[seg[:, 0]], cloud.x[seg[:, 1]]
-
-    def orient(u, v, w):
-        return (v[..., 0] - u[..., 0]) * (w[..., 1] - u[..., 1]) - (v[..., 1] - u[..., 1]) * (
-            w[..., 0] - u[..., 0]
-        )
-
+    orient = orientation
     P, Q = p[:, None, :], q[:, None, :]
     A, B = a[None, :, :], b[None, :, :]
     cross = (orient(P, Q, A) * orient(P, Q, B) < 0.0) & (orient(A, B, P) * orient(A, B, Q) < 0.0)

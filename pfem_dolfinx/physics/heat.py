@@ -157,10 +157,9 @@ class HeatStep:
         self.T_n.x.array[:] = T0_K
         self.T.x.array[:] = self.T_n.x.array
         # what the capacity term starts from: T_n, plus the nodal heat inputs of the step
-        # (:attr:`nodal_power`) as temperature, exactly, since the capacity is lumped
+        # (:meth:`set_nodal_power`) as temperature, exactly, since the capacity is lumped
         self.T_start = fem.Function(self.space, name="T_start")
-        self.nodal_power: np.ndarray | None = None
-        self.nodal_capacity_of_step: np.ndarray | None = None  # the capacities it was sized by
+        self._nodal: tuple[np.ndarray, np.ndarray] | None = None  # (power, its capacities)
         self._lumped = forms.lumped
         self.constants = {
             "rho_c": fem.Constant(domain, float(rho_c)),
@@ -225,9 +224,20 @@ class HeatStep:
         """Destroy the PETSc solver (collectively; see :meth:`SnesSolver.destroy`)."""
         self.solver.destroy()
 
+    def set_nodal_power(self, power: np.ndarray | None, capacity: np.ndarray | None = None):
+        """Heat entering at the nodes in the next solves (W per m depth per dof, owned and
+        ghosts; None: none), converted with ``capacity`` (default :meth:`nodal_capacity` now):
+        the capacities the power was sized by, so that the two agree."""
+        if power is not None and not self._lumped:
+            raise ValueError("a nodal heat input needs the lumped capacity (HeatForms)")
+        if power is None:
+            self._nodal = None
+        else:
+            self._nodal = (power, self.nodal_capacity() if capacity is None else capacity)
+
     def solve(self, dt: float) -> int:
-        """Advance T by dt from T_n, with the heat :attr:`nodal_power` (W per m depth per dof,
-        or None) entering at its nodes; returns the SNES iterations (raises on failure).
+        """Advance T by dt from T_n, with the heat of :meth:`set_nodal_power` entering at its
+        nodes; returns the SNES iterations (raises on failure).
 
         A nodal power P_i over the step is the temperature P_i Δt / C_i added to the start of
         the step (C_i the lumped capacity, :meth:`nodal_capacity`): with the lumped capacity
@@ -237,12 +247,9 @@ class HeatStep:
         """
         self.constants["dt"].value = dt
         self.T_start.x.array[:] = self.T_n.x.array
-        if self.nodal_power is not None:
-            if not self._lumped:
-                raise ValueError("a nodal heat input needs the lumped capacity (HeatForms)")
-            C = self.nodal_capacity_of_step
-            C = self.nodal_capacity() if C is None else C
-            self.T_start.x.array[:] += self.nodal_power * dt / np.maximum(C, 1e-300)
+        if self._nodal is not None:
+            power, C = self._nodal
+            self.T_start.x.array[:] += power * dt / np.maximum(C, 1e-300)
             self.T_start.x.scatter_forward()
         return self.solver.solve().iterations
 

@@ -315,12 +315,12 @@ class Cutting(PfemProblem):
 
     def _self_contact_heat(self, mesh: Any, found: Any, dt: float) -> None:
         """Heat across the closed self-contacts, from the temperatures of the step's start, at
-        the nodes themselves (``HeatStep.nodal_power``). The capacities of its limiter are those
+        the nodes themselves (``HeatStep.set_nodal_power``). The capacities of its limiter are those
         of the geometry the heat step solves on, so that no node's change can exceed the
         limit (a cell squeezed between the mechanical iterates once sent a node to 3.6e9 °C
         through a capacity taken before the squeeze)."""
         heat = mesh.heat
-        heat.nodal_power = None
+        heat.set_nodal_power(None)
         st = self.self_contact.state
         if st is None or st.nodes.size == 0:  # the same on all ranks (gathered pairs)
             return
@@ -331,8 +331,7 @@ class Cutting(PfemProblem):
                                          capacity=C[T_dofs], dt=dt)  # fmt: skip
         power = np.zeros_like(heat.T_n.x.array)
         power[T_dofs] = q
-        heat.nodal_power = power
-        heat.nodal_capacity_of_step = C
+        heat.set_nodal_power(power, C)
 
     def solve_heat(self, mesh: Any, solved: StepSolve, t: float, dt: float) -> int:
         if self.self_contact is not None:

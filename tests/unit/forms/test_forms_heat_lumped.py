@@ -57,7 +57,7 @@ def test_no_undershoot_next_to_a_sharp_source():
 @pytest.mark.serial
 def test_a_nodal_heat_sink_cools_its_own_node_only():
     """A boundary node that loses heat (a closed self-contact draws it from its hot side) as a
-    nodal power (``HeatStep.nodal_power``): that node alone cools, by exactly its power × Δt /
+    nodal power (``HeatStep.set_nodal_power``): that node alone cools, by exactly its power × Δt /
     its lumped capacity (k = 0), and heat is conserved to round-off. The same input as a
     boundary flux (the consistent rule of the friction heat) gives each neighbour along the
     boundary a share: the neighbour of a sink then cools below every temperature around it
@@ -68,8 +68,9 @@ def test_a_nodal_heat_sink_cools_its_own_node_only():
     node = int(np.argmin(np.linalg.norm(x - [0.5, 0.0], axis=1)))  # bottom side, ℓ = 1/8
     rho_c, dt, power, T0 = 2.0, 0.25, -3.0, 400.0  # power: W per m depth into the node
     nodal = HeatStep(m, rho_c=rho_c, k=0.0, T0_K=T0)
-    nodal.nodal_power = np.zeros(x.shape[0])
-    nodal.nodal_power[node] = power
+    sink = np.zeros(x.shape[0])
+    sink[node] = power
+    nodal.set_nodal_power(sink)
     nodal.solve(dt)
     capacity = nodal.nodal_capacity()
     flux = fem.Function(V)
@@ -94,7 +95,7 @@ def test_three_boundary_heat_terms_assemble_as_their_sum():
     """The friction input (default rule), the lumped conductance and a nodal input (both on the
     facets' end points): each pair assembles as the sum of its terms, all three do not (0.29
     on random data, docs/stabilizations.md); why the nodal input of a self-contact goes through
-    the start-of-step temperature (``HeatStep.nodal_power``), not a form term. XPASS once FFCx
+    the start-of-step temperature (``HeatStep.set_nodal_power``), not a form term. XPASS once FFCx
     is fixed."""
     from pfem_dolfinx.forms import boundary_heat_input, lumped_robin
 
