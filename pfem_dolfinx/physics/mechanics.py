@@ -15,10 +15,11 @@ The return map runs inside the SNES residual callback: each time PETSc asks for 
 gradients of Δu are evaluated (a compiled :class:`dolfinx.fem.Expression`), the vectorized update
 is called for all cells, and its stress s and consistent tangent D are written into DG0
 Functions. The Jacobian is the exact UFL derivative of a *surrogate* residual in which
-s is replaced by ``s_k + D : (e(Δu) − e_k)`` (e the incremental Almansi strain, e_k its value at
-the iterate): at the iterate the surrogate equals the true residual, and its derivative holds the
-geometric terms of the updated-Lagrangian form plus the material tangent D. The push-forward
-f τ_n fᵀ is held fixed in D (its effect is of relative order ‖τ_n‖/μ ≈ 1e-3).
+s is replaced by ``s_k + D : (e(Δu) − e_k) + D : W (π(Δu) − π_k) / (2μ)`` (e the incremental
+Almansi strain, π = dev(f τ_n fᵀ) the pushed-forward stress of the trial state, the subscript k
+their values at the iterate; :mod:`pfem_dolfinx.forms.surrogate`): at the iterate the surrogate
+equals the true residual, and its derivative holds the geometric terms of the updated-Lagrangian
+form, the material tangent D and the push-forward of τ_n.
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ __all__ = [
     "MechanicsStep",
     "almansi_voigt",
     "inverse_2x2",
+    "pushed_stress_voigt",
 ]
 
 log = logging.getLogger("pfem_dolfinx")
@@ -107,6 +109,19 @@ def almansi_voigt(f: np.ndarray) -> np.ndarray:
     return out
 
 
+def pushed_stress_voigt(f: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """W dev(f τ fᵀ) of in-plane gradients f (n, 2, 2) and Kirchhoff stresses τ (n, 4) =
+    ``[xx, yy, zz, xy]`` (plane strain, f_zz = 1): ``[xx, yy, zz, 2 xy]``, shape (n, 4), the
+    value at the iterate of ``forms.surrogate.pushed_stress_voigt``."""
+    t = np.empty((tau.shape[0], 2, 2))
+    t[:, 0, 0], t[:, 1, 1], t[:, 0, 1], t[:, 1, 0] = tau[:, 0], tau[:, 1], tau[:, 3], tau[:, 3]
+    push = f @ t @ np.swapaxes(f, 1, 2)
+    mean = (push[:, 0, 0] + push[:, 1, 1] + tau[:, 2]) / 3.0
+    return np.stack(
+        [push[:, 0, 0] - mean, push[:, 1, 1] - mean, tau[:, 2] - mean, 2.0 * push[:, 0, 1]], axis=1
+    )
+
+
 class MechanicsForms:
     """The forms of the mechanical step, written once on the reference domain and compiled once.
 
@@ -138,6 +153,10 @@ class MechanicsForms:
             "p_n": ufl.Coefficient(spaces["Q"]),
             "s_k": ufl.Coefficient(spaces["S4"]),
             "e_k": ufl.Coefficient(spaces["S4"]),
+            # Kirchhoff stress τ_n of the converged state (pressure included) and W dev(f τ_n fᵀ)
+            # at the iterate: the push-forward term of the Jacobian (forms/surrogate.py)
+            "tau_n": ufl.Coefficient(spaces["S4"]),
+            "push_k": ufl.Coefficient(spaces["S4"]),
             "D_k": ufl.Coefficient(spaces["D16"]),
             "probe": ufl.Coefficient(spaces["V"]),
             # μ(T), κ(T) per cell at the temperature of the return map (material.modulus)
@@ -178,7 +197,11 @@ class MechanicsForms:
             return F
 
         F = residual(c["s_k"], v, q)
-        surrogate = residual(linearized_stress(c["s_k"], c["D_k"], c["e_k"], du), v, q)
+        s_lin = linearized_stress(
+            c["s_k"], c["D_k"], c["e_k"], du,
+            tau_n=c["tau_n"], push_k=c["push_k"], two_mu=2.0 * c["mu"],
+        )  # fmt: skip
+        surrogate = residual(s_lin, v, q)
         J = ufl.derivative(surrogate, c["w"], ufl.TrialFunction(spaces["W"]))
         ufl_forms = {
             "F": F,
@@ -262,6 +285,8 @@ class MechanicsStep:
         self.theta_v = fem.Function(self.Q, name="thermal_volume_strain")
         self.s_k = fem.Function(S4, name="tau_dev")
         self.e_k = fem.Function(S4, name="almansi")
+        self.tau_n = fem.Function(S4, name="tau_n")
+        self.push_k = fem.Function(S4, name="pushed_stress")
         self.D_k = fem.Function(fem.functionspace(domain, el["D16"]), name="tangent")
         self._dg_dofs = S4.dofmap.list[: self.n_cells, 0]
         DG0 = fem.functionspace(domain, el["DG0"])
@@ -278,6 +303,8 @@ class MechanicsStep:
             "p_n": self.p_n,
             "s_k": self.s_k,
             "e_k": self.e_k,
+            "tau_n": self.tau_n,
+            "push_k": self.push_k,
             "D_k": self.D_k,
             "mu": self.mu_cells,
             "kappa": self.kappa_cells,
@@ -583,6 +610,10 @@ class MechanicsStep:
         self.state = new
         self.s_k.x.array.reshape(-1, 4)[self._dg_dofs] = new.tau_dev
         self.e_k.x.array.reshape(-1, 4)[self._dg_dofs] = almansi_voigt(f)
+        tau = self.state_n.tau_dev.copy()
+        tau[:, :3] += p_cell[:, None]
+        self.tau_n.x.array.reshape(-1, 4)[self._dg_dofs] = tau
+        self.push_k.x.array.reshape(-1, 4)[self._dg_dofs] = pushed_stress_voigt(f, tau)
         self.D_k.x.array.reshape(-1, 16)[self._dg_dofs] = D.reshape(self.n_cells, 16)
 
     def destroy(self) -> None:
@@ -602,13 +633,17 @@ class MechanicsStep:
         self.kappa_cells.x.array[self._dg0_dofs] = kappa
         self._moduli_T = np.array(T, dtype=float, copy=True)
 
+    def prepare(self, dt: float) -> None:
+        """The step length and the moduli at :attr:`T_K` of the next residual evaluations."""
+        self.dt = dt
+        self._constants["dt"].value = dt
+        self._set_moduli()
+
     def solve(self, dt: float) -> SolveInfo:
         """One step of length dt from the converged state (raises ConvergenceError on failure)."""
         if self.solver is None:
             raise RuntimeError("build(bcs) first")
-        self.dt = dt
-        self._constants["dt"].value = dt
-        self._set_moduli()
+        self.prepare(dt)
         return self.solver.solve()
 
     # ----------------------------------------------------------------------------------------
