@@ -198,7 +198,7 @@ def remesh_workpiece(
     new_mesh: NewMesh,
     *,
     timers: Timers,
-    protect: Callable[[np.ndarray], np.ndarray],
+    protect: Callable[[np.ndarray, np.ndarray], np.ndarray],
     base_size: Callable[[np.ndarray], np.ndarray] | None = None,
     project: Callable[[np.ndarray], np.ndarray] | None = None,
     insert_ok: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -212,8 +212,9 @@ def remesh_workpiece(
         params: Remeshing parameters.
         new_mesh: Builds the context of the new mesh.
         timers: The run's timers (the rank-0 remesh is timed as ``remesh_rank0``).
-        protect: ``positions (n, 2) -> bool (n,)``: particles that must not be removed or
-            smoothed (on a platen, in contact with the tool), evaluated on rank 0.
+        protect: ``(positions (n, 2), on the boundary (n,)) -> bool (n,)``: particles that
+            must not be removed or smoothed (on a platen, in contact with the tool), evaluated
+            on rank 0.
         base_size: ``cell centroids (m, 2) -> target size (m,)`` where the plastic power does
             not ask for less (a graded mesh); ``None``: ``params.h0`` everywhere.
         project: ``boundary positions (n, 2) -> positions``: moves new boundary particles
@@ -253,7 +254,7 @@ def remesh_workpiece(
             cloud.fields["v"] = np.asarray(v)
         if T is not None:
             cloud.fields["T"] = np.asarray(T)
-        cloud.protected = cloud.ids[protect(cloud.x)]
+        cloud.protected = cloud.ids[protect(cloud.x, cloud.boundary_mask())]
         base = None
         if base_size is not None:
             base = base_size(cloud.x[run.cells].mean(axis=1))

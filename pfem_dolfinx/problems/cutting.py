@@ -412,14 +412,16 @@ class Cutting(PfemProblem):
     def remesh_plan(self, t: float, *, rescue: bool) -> RemeshPlan:
         tol, tip, body = 1e-6 * self.setup.tip, self.setup.tip, self.contact.body
 
-        def protect(x: np.ndarray) -> np.ndarray:
-            # the nodes on (or within half a tip spacing of) the tool, those of closed or
-            # closing self-contacts, and the fixed sides
+        def protect(x: np.ndarray, on_boundary: np.ndarray) -> np.ndarray:
+            # the boundary nodes on (or within half a tip spacing of) the tool, those of closed
+            # or closing self-contacts, and the fixed sides. Not the interior particles near the
+            # tool: protected, the first layer of cells along the rake face thinned to 2.6 µm
+            # edges on test 2 and set the step of the whole cut (docs/parallel.md)
             fixed = (x[:, 0] <= tol) | (x[:, 1] <= tol)
             if rescue:
                 return fixed
             gap, _ = body.signed_distance(x, t)
-            held = (gap < 0.5 * tip) | fixed
+            held = ((gap < 0.5 * tip) & on_boundary) | fixed
             if self.self_contact is not None:
                 held[self.self_contact.held()] = True
             return held

@@ -229,7 +229,7 @@ class Upsetting(PfemProblem):
     def remesh_plan(self, t: float, *, rescue: bool) -> RemeshPlan:
         top_y, tol = self.y_top(t), self.tol
 
-        def on_platen(x: np.ndarray) -> np.ndarray:
+        def on_platen(x: np.ndarray, on_boundary: np.ndarray) -> np.ndarray:
             return (x[:, 1] >= top_y - tol) | (x[:, 1] <= tol)
 
         return RemeshPlan(self.params, on_platen)
