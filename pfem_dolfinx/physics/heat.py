@@ -14,6 +14,7 @@ scene switches heat on. Energy bookkeeping: with ŵ = 1 the discrete equation st
 
 from __future__ import annotations
 
+import weakref
 from collections.abc import Mapping
 from typing import Any
 
@@ -211,6 +212,10 @@ class HeatStep:
         J = bind("J", [self.space, self.space], subdomains)
         options = {"snes_type": "ksponly", **(petsc_options or {})}
         self.solver = SnesSolver(F, self.T, prefix=HEAT_PREFIX, options=options, J=J)
+        self._robin_beta = robin[0] if robin is not None else None
+        self._domain = domain
+        self._operator: tuple | None = None  # what the assembled matrix was built from
+        self._keep_operator_when_unchanged()
         self._enthalpy = bind("enthalpy", [], {})
         tdim = domain.topology.dim
         imap = domain.topology.index_map(tdim)
@@ -219,6 +224,41 @@ class HeatStep:
         nodes = domain.geometry.dofmaps[0][: self._cell_dofs.shape[0]]
         self.node_to_dof = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
         self.node_to_dof[nodes.ravel()] = self._cell_dofs.ravel()
+
+    def _operator_inputs(self) -> tuple:
+        """Everything the matrix depends on: the problem is linear in T (constant ρc and k), so
+        ρc, k, Δt, the geometry and the Robin coefficient β."""
+        c = self.constants
+        beta = None if self._robin_beta is None else self._robin_beta.x.array.copy()
+        scalars = (float(c["rho_c"].value), float(c["k"].value), float(c["dt"].value))
+        return scalars, self._domain.geometry.x.copy(), beta
+
+    def _keep_operator_when_unchanged(self) -> None:
+        """Assemble the matrix only when its inputs changed since the last assembly: the
+        staggered workpiece–tool passes of one step (docs/model.md §8) solve with the same
+        matrix and other right-hand sides, and the tool's matrix is the same at every step of
+        equal Δt. PETSc refactorizes only a matrix that was modified, so those solves reuse
+        the factorization; the solution is the one a new assembly would give, to the bit."""
+        snes = self.solver.snes
+        A, P, (jac, jargs, jkargs) = snes.getJacobian()
+        me = weakref.ref(self)  # no PETSc object -> callback -> self cycle
+
+        def jacobian(snes_: Any, x: Any, A_: Any, P_: Any) -> None:
+            step = me()
+            now = step._operator_inputs()
+            last = step._operator
+            if (
+                last is not None
+                and now[0] == last[0]
+                and all(np.array_equal(a, b) for a, b in zip(now[1:], last[1:], strict=True))
+            ):
+                return
+            jac(snes_, x, A_, P_, *(jargs or ()), **(jkargs or {}))
+            step._operator = now
+            step.assemblies += 1
+
+        self.assemblies = 0  # matrix assemblies so far (for the tests)
+        snes.setJacobian(jacobian, A, P)
 
     def destroy(self) -> None:
         """Destroy the PETSc solver (collectively; see :meth:`SnesSolver.destroy`)."""

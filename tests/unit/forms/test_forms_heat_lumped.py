@@ -119,3 +119,54 @@ def test_three_boundary_heat_terms_assemble_as_their_sum():
     parts = sum(fem.assemble_vector(fem.form(t)).array for t in terms)
     whole = fem.assemble_vector(fem.form(terms[0] + terms[1] + terms[2])).array
     np.testing.assert_allclose(whole, parts, rtol=0, atol=1e-12)
+
+
+@pytest.mark.mpi
+def test_an_unchanged_matrix_is_neither_assembled_nor_factorized_again():
+    """The staggered heat passes of a step solve with the same matrix and new right-hand sides:
+    the heat step assembles it once and the solution is the one of a fresh assembly, to the bit;
+    a change of Δt, of the Robin coefficient or of the geometry assembles it again."""
+    from pfem_dolfinx.physics.heat import HeatForms
+
+    def build():
+        m = mesh.create_unit_square(MPI.COMM_WORLD, 8, 8)
+        q = fem.Function(fem.functionspace(m, ("DG", 0)))
+        P1 = fem.functionspace(m, ("Lagrange", 1))
+        beta, far = fem.Function(P1), fem.Function(P1)
+        beta.x.array[:] = 50.0
+        forms = HeatForms(m.comm, coordinate_element=m.ufl_domain().ufl_coordinate_element(),
+                          source=True, flux=False, robin=True)  # fmt: skip
+        heat = HeatStep(m, rho_c=3.5e6, k=14.0, T0_K=293.15, source=q, forms=forms,
+                        robin=(beta, far))  # fmt: skip
+        return m, q, beta, far, heat
+
+    from petsc4py import PETSc
+
+    PETSc.Log.begin()  # counts the numeric factorizations
+    factorizations = PETSc.Log.Event("MatLUFactorNum")
+    m, q, beta, far, heat = build()
+    q.x.array[:] = 1e9
+    before = factorizations.getPerfInfo()["count"]
+    results = []
+    for T_far in (400.0, 600.0, 800.0):  # three passes: only the right-hand side changes
+        far.x.array[:] = T_far
+        heat.solve(1e-3)
+        results.append(heat.T.x.array.copy())
+    assert heat.assemblies == 1
+    assert factorizations.getPerfInfo()["count"] - before == 1
+    for T_far, kept in zip((400.0, 600.0, 800.0), results, strict=True):
+        _, q2, _, far2, heat2 = build()  # a fresh step: assembles and factorizes its own
+        q2.x.array[:] = 1e9
+        far2.x.array[:] = T_far
+        heat2.solve(1e-3)
+        np.testing.assert_array_equal(heat2.T.x.array, kept)
+        heat2.destroy()
+    heat.solve(2e-3)  # another Δt
+    assert heat.assemblies == 2
+    beta.x.array[:] = 80.0  # another conductance
+    heat.solve(2e-3)
+    assert heat.assemblies == 3
+    m.geometry.x[:, :2] *= 1.01  # another geometry
+    heat.solve(2e-3)
+    assert heat.assemblies == 4
+    heat.destroy()
