@@ -514,8 +514,12 @@ def test_residual_stress_profile_of_the_machined_layer(cooled_cut):
 def test_thermoelastic_tool_against_the_rigid_one(tmp_path):
     """The demo cut to 0.3 mm with the rigid and the thermoelastic tool (docs/tool.md):
 
-    - the forces agree within 3 %: the tool's edge gives way by δ ≈ 1 µm (below), which thins
-      the uncut layer by δ/f < 1 % and leaves the contact otherwise as it is;
+    - F_c agrees within 3 %: the tool's edge gives way by δ ≈ 1 µm (below), which thins the
+      uncut layer by δ/f < 1 %; F_f, carried by the edge and the flank, follows the edge's
+      displacement more: −3.4 % here, −4.0 % over 1 mm in the effects study (docs/effects.md),
+      against 0.5 % (F_f) and 0.1 % (F_c) between rigid-tool cuts whose friction, penalty or
+      initial temperature differ by 0.1–1 % (the path noise of this 0.15 mm window); bounded
+      by 6 %;
     - the edge displacement is that of an elastic half-plane under the line load F per unit
       depth, δ ≈ (2 (1 − ν²)/π) ln(L/a) F/E with the tool size L ≈ 1 mm over the contact length
       a ≈ 0.1 mm, i.e. ≈ 1.4 F/E: between 0.3 and 5 times F/E (an order-of-magnitude bound, not
@@ -532,8 +536,8 @@ def test_thermoelastic_tool_against_the_rigid_one(tmp_path):
         runs[model] = json.loads((out / "summary.json").read_text())
     rigid, elastic = runs["rigid"], runs["thermoelastic"]
     assert "tool_max_von_mises_Pa" not in rigid
-    for key in ("Fc_mean_N", "Ff_mean_N"):
-        assert elastic[key] == pytest.approx(rigid[key], rel=0.03), key
+    for key, rel in (("Fc_mean_N", 0.03), ("Ff_mean_N", 0.06)):
+        assert elastic[key] == pytest.approx(rigid[key], rel=rel), key
     F = math.hypot(elastic["Fc_mean_N"], elastic["Ff_mean_N"]) / scene.workpiece.depth_m
     ratio = elastic["tool_edge_displacement_m"] * scene.tool.youngs_modulus_Pa / F
     assert 0.3 < ratio < 5.0
