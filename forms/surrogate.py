@@ -12,7 +12,9 @@ iterate,
 stress), π_k its value at the iterate, and W = diag(1, 1, 1, 2). The trial stress is
 s_trial = π + 2μ dev e, so a change δπ acts on s as the strain change W δπ / (2μ) does (δπ is
 deviatoric, and P W δπ = δπ for the projection P = ∂ dev e/∂ε of the tangent). Its value at the
-iterate is s_k (so the surrogate residual equals the true one there) and its derivative holds
+iterate is s_k (so the surrogate residual equals the true one there; this matters, since the
+derivative of the updated-Lagrangian form multiplies the stress's value by the variation of
+f⁻¹ det f: leaving out the constants e_k or π_k breaks the Jacobian) and its derivative holds
 the geometric terms of the updated-Lagrangian form, the material tangent and the push-forward of
 τ_n: the exact Jacobian. Without the last term Newton converges only linearly where the material
 flows, at a rate of about ‖τ_n‖ over the plastic stiffness (docs/model.md §5.6).
