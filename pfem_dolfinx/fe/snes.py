@@ -262,6 +262,34 @@ class SnesSolver:
         )
         return info
 
+    def factor_solve_time(self, *, repeats: int = 3) -> float:
+        """Wall time (s, best of ``repeats``, the maximum over the ranks) of one factorization
+        plus solve of the last assembled Jacobian, with a fresh KSP that reads this solver's
+        options (its KSP and PC types, factor package and ``mat_mumps_*`` controls): the
+        symbolic analysis, the numeric factorization and one solve, as after a remesh."""
+        import math
+        import time
+
+        A = self.snes.getJacobian()[0]
+        comm = A.getComm().tompi4py()
+        best = math.inf
+        for _ in range(repeats):
+            ksp = PETSc.KSP().create(comm)
+            ksp.setOptionsPrefix(self._prefix)
+            b, x = A.createVecs()
+            b.set(1.0)
+            with self._options_inserted():
+                t0 = time.perf_counter()
+                ksp.setOperators(A)
+                ksp.setFromOptions()
+                ksp.setUp()
+                ksp.solve(b, x)
+                best = min(best, time.perf_counter() - t0)
+            ksp.destroy()
+            b.destroy()
+            x.destroy()
+        return comm.allreduce(best, op=MPI.MAX)
+
 
 def _option_string(value: Any) -> str:
     """PETSc option string of a Python value (booleans as ``true``/``false``)."""
@@ -270,34 +298,3 @@ def _option_string(value: Any) -> str:
     if value is None:
         return ""
     return str(value)
-
-
-def factor_solve_time(snes: PETSc.SNES, comm: MPI.Comm, *, repeats: int = 3) -> float:
-    """Wall time (s, best of ``repeats``, the maximum over the ranks) of one factorization plus
-    solve of the SNES's last assembled Jacobian, with a fresh KSP of the SNES's own KSP and PC
-    types (and factor solver, MUMPS by default)."""
-    import math
-    import time
-
-    A = snes.getJacobian()[0]
-    inner = snes.getKSP()
-    best = math.inf
-    for _ in range(repeats):
-        ksp = PETSc.KSP().create(comm)
-        ksp.setType(inner.getType())
-        pc = ksp.getPC()
-        pc.setType(inner.getPC().getType())
-        solver_type = inner.getPC().getFactorSolverType()
-        if solver_type:
-            pc.setFactorSolverType(solver_type)
-        b, x = A.createVecs()
-        b.set(1.0)
-        t0 = time.perf_counter()
-        ksp.setOperators(A)
-        ksp.setUp()
-        ksp.solve(b, x)
-        best = min(best, time.perf_counter() - t0)
-        ksp.destroy()
-        b.destroy()
-        x.destroy()
-    return comm.allreduce(best, op=MPI.MAX)

@@ -45,7 +45,7 @@ from petsc4py import PETSc
 
 from pfem_dolfinx.analysis.timing import Timers
 from pfem_dolfinx.fe.forms import compile_forms, forms_on_mesh
-from pfem_dolfinx.fe.snes import MECHANICS_PREFIX, SnesSolver, SolveInfo, factor_solve_time
+from pfem_dolfinx.fe.snes import MECHANICS_PREFIX, SnesSolver, SolveInfo
 from pfem_dolfinx.forms import (
     in_plane,
     linearized_stress,
@@ -54,6 +54,11 @@ from pfem_dolfinx.forms import (
     volumetric_strain_increment,
 )
 from pfem_dolfinx.materials import MaterialModel, MaterialState
+from pfem_dolfinx.physics.cell_kernels import (
+    almansi_voigt,
+    deformation_gradients,
+    pushed_stress_voigt,
+)
 
 __all__ = [
     "InadmissibleIterate",
@@ -93,33 +98,6 @@ def inverse_2x2(a: np.ndarray) -> np.ndarray:
     out[:, 0, 1] = -a[:, 0, 1]
     out[:, 1, 0] = -a[:, 1, 0]
     return out / det[:, None, None]
-
-
-def almansi_voigt(f: np.ndarray) -> np.ndarray:
-    """Incremental Almansi strain e = ½(1 − f⁻ᵀ f⁻¹) of in-plane gradients f (n, 2, 2).
-
-    Returns:
-        ``[e_xx, e_yy, e_zz = 0, 2 e_xy]`` (engineering shear), shape (n, 4).
-    """
-    finv = inverse_2x2(f)
-    binv = np.einsum("nki,nkj->nij", finv, finv)  # f⁻ᵀ f⁻¹
-    e = 0.5 * (np.eye(2) - binv)
-    out = np.zeros((f.shape[0], 4))
-    out[:, 0], out[:, 1], out[:, 3] = e[:, 0, 0], e[:, 1, 1], 2.0 * e[:, 0, 1]
-    return out
-
-
-def pushed_stress_voigt(f: np.ndarray, tau: np.ndarray) -> np.ndarray:
-    """W dev(f τ fᵀ) of in-plane gradients f (n, 2, 2) and Kirchhoff stresses τ (n, 4) =
-    ``[xx, yy, zz, xy]`` (plane strain, f_zz = 1): ``[xx, yy, zz, 2 xy]``, shape (n, 4), the
-    value at the iterate of ``forms.surrogate.pushed_stress_voigt``."""
-    t = np.empty((tau.shape[0], 2, 2))
-    t[:, 0, 0], t[:, 1, 1], t[:, 0, 1], t[:, 1, 0] = tau[:, 0], tau[:, 1], tau[:, 3], tau[:, 3]
-    push = f @ t @ np.swapaxes(f, 1, 2)
-    mean = (push[:, 0, 0] + push[:, 1, 1] + tau[:, 2]) / 3.0
-    return np.stack(
-        [push[:, 0, 0] - mean, push[:, 1, 1] - mean, tau[:, 2] - mean, 2.0 * push[:, 0, 1]], axis=1
-    )
 
 
 class MechanicsForms:
@@ -212,6 +190,13 @@ class MechanicsForms:
             "mass": ufl.exp(-c["p_n"] / c["kappa"] - c["theta_v"]) * dx,
         }
         self.compiled = compile_forms(comm, ufl_forms)
+
+
+MECHANICS_OPTIONS: Mapping[str, Any] = {"mat_mumps_icntl_7": 2}
+"""PETSc options of the mechanical solve on top of :data:`fe.snes.DEFAULT_OPTIONS` (the scene's
+``solver.petsc_mechanics`` overrides them): MUMPS orders the (u, p) system by approximate minimum
+fill (ICNTL(7) = 2). On test-2 states it factorizes in 0.84 of the time of the METIS ordering
+MUMPS picks by itself (docs/parallel.md)."""
 
 
 class MechanicsStep:
@@ -319,7 +304,7 @@ class MechanicsStep:
         self.J = self._bind("J", [self.W, self.W])
         self._area = self._bind("area", [])
         self._mass = self._bind("mass", [])
-        self._options = petsc_options
+        self._options = {**MECHANICS_OPTIONS, **(petsc_options or {})}
         self._jinv_cache: tuple[np.ndarray, np.ndarray] | None = None
         self.solver: SnesSolver | None = None
         self._bcs: list[fem.DirichletBC] = []
@@ -381,9 +366,12 @@ class MechanicsStep:
 
     def cell_gradients(self) -> np.ndarray:
         """∇Δu per cell (constant on P1 triangles), from nodes and nodal values: (n, 2, 2)."""
-        du = self.w.x.array[self.v_map].reshape(-1, 2)[self._cell_v]
-        G = np.stack([du[:, 1] - du[:, 0], du[:, 2] - du[:, 0]], axis=2)
-        return G @ self._inverse_jacobians()
+        return self.deformation_gradients() - np.eye(2)
+
+    def deformation_gradients(self) -> np.ndarray:
+        """f = 1 + ∇Δu per cell, (n, 2, 2) (:func:`cell_kernels.deformation_gradients`)."""
+        du = self.w.x.array[self.v_map].reshape(-1, 2)
+        return deformation_gradients(du, self._cell_v, self._inverse_jacobians())
 
     def _inverse_jacobians(self) -> np.ndarray:
         """Inverse of each cell's map from the reference triangle, (n, 2, 2): computed again only
@@ -599,7 +587,7 @@ class MechanicsStep:
             self._return_map()
 
     def _return_map(self) -> None:
-        f = self.cell_gradients() + np.eye(2)
+        f = self.deformation_gradients()
         det = f[:, 0, 0] * f[:, 1, 1] - f[:, 0, 1] * f[:, 1, 0]
         if not np.all(det > 0.0):
             raise InadmissibleIterate(f"{np.count_nonzero(det <= 0.0)} inverted cell(s)")
@@ -650,8 +638,8 @@ class MechanicsStep:
     def time_linear_solve(self, repeats: int = 3) -> float:
         """Wall time (s, best of ``repeats``, slowest rank) of one factorization plus solve of
         the last assembled mechanical Jacobian with the step's own KSP/PC (MUMPS by default):
-        the reference cost of the speed figures (``fe.snes.factor_solve_time``)."""
-        return factor_solve_time(self.solver.snes, self.domain.comm, repeats=repeats)
+        the reference cost of the speed figures (:meth:`SnesSolver.factor_solve_time`)."""
+        return self.solver.factor_solve_time(repeats=repeats)
 
     def displacement_increment(self) -> np.ndarray:
         """Δu at the geometry nodes, shape (n_nodes, 2)."""
