@@ -8,7 +8,9 @@ time, the phases of summary.json's ``time_breakdown_s`` (mechanics — of which 
 return map, the residual and the Jacobian assembly, and the rest: linear solves and SNES —,
 heat, remesh and transfer — of which the rank-0 remesh —, fold check, output, checkpoints),
 Newton iterations, and the reference of the speed target: one MUMPS factorization plus solve
-of the same mechanical system, measured in the same run (``lu_factor_solve_s``).
+of the same mechanical system by MUMPS with its defaults, measured in the same run
+(``lu_factor_solve_s``), and with the mechanical solve's own MUMPS controls
+(``lu_factor_solve_solver_options_s``).
 
 ``--soak N``: the coarse demo cut (cases/cutting_demo.toml) over 1 mm with Δt chosen for about N
 steps, a remesh each; prints the communicator probe and the resident memory every N/10 remeshes
@@ -118,9 +120,13 @@ def main() -> None:
     lu = s.get("lu_factor_solve_s")
     if lu:
         mech = tb["mechanics"]["s"] / steps
-        print(f"one MUMPS factorization + solve: {1e3 * lu:.1f} ms")
+        print(f"one MUMPS factorization + solve (MUMPS defaults): {1e3 * lu:.1f} ms")
         print(f"mechanics per step / that = {mech / lu:.1f}")
         print(f"whole step / that = {per_step / lu:.1f} (target: <= 5)")
+    own = s.get("lu_factor_solve_solver_options_s")
+    if own:  # the mechanical solve's own MUMPS controls (physics.mechanics.MECHANICS_OPTIONS)
+        print(f"the same with the solver's MUMPS controls: {1e3 * own:.1f} ms; "
+              f"whole step / that = {per_step / own:.1f}")  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -544,6 +544,7 @@ class PfemAnalysis:
         if run.stop:  # the reference of the speed figures: one LU factorization + solve
             with timers("lu_reference"):
                 run.lu_time_s = mesh.step.time_linear_solve()
+                run.lu_own_time_s = mesh.step.time_linear_solve(own_options=True)
         counters.failures_in_a_row = 0
         run.t = t
         run.remeshed_last = (
@@ -700,4 +701,5 @@ class PfemAnalysis:
         out.update(problem.summary(run, steady))
         out["time_breakdown_s"] = self.timers.as_dict()
         out["lu_factor_solve_s"] = run.lu_time_s
+        out["lu_factor_solve_solver_options_s"] = run.lu_own_time_s
         return out

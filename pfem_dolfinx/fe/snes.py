@@ -262,26 +262,40 @@ class SnesSolver:
         )
         return info
 
-    def factor_solve_time(self, *, repeats: int = 3) -> float:
+    def factor_solve_time(self, *, repeats: int = 3, own_options: bool = False) -> float:
         """Wall time (s, best of ``repeats``, the maximum over the ranks) of one factorization
-        plus solve of the last assembled Jacobian, with a fresh KSP that reads this solver's
-        options (its KSP and PC types, factor package and ``mat_mumps_*`` controls): the
-        symbolic analysis, the numeric factorization and one solve, as after a remesh."""
+        plus solve of the last assembled Jacobian with a fresh KSP: the symbolic analysis, the
+        numeric factorization and one solve, as after a remesh.
+
+        By default the KSP has this solver's KSP and PC types and factor package with their own
+        defaults (MUMPS as it comes: the yardstick of the speed figures, which does not move when
+        the solver's controls are tuned); ``own_options``: it reads this solver's options as
+        well (e.g. the ``mat_mumps_*`` controls of the mechanical solve).
+        """
         import math
         import time
 
         A = self.snes.getJacobian()[0]
+        inner = self.snes.getKSP()
         comm = A.getComm().tompi4py()
         best = math.inf
         for _ in range(repeats):
             ksp = PETSc.KSP().create(comm)
-            ksp.setOptionsPrefix(self._prefix)
+            if own_options:
+                ksp.setOptionsPrefix(self._prefix)
+            else:
+                ksp.setType(inner.getType())
+                ksp.getPC().setType(inner.getPC().getType())
+                solver_type = inner.getPC().getFactorSolverType()
+                if solver_type:
+                    ksp.getPC().setFactorSolverType(solver_type)
             b, x = A.createVecs()
             b.set(1.0)
-            with self._options_inserted():
+            with self._options_inserted() if own_options else contextlib.nullcontext():
                 t0 = time.perf_counter()
                 ksp.setOperators(A)
-                ksp.setFromOptions()
+                if own_options:
+                    ksp.setFromOptions()
                 ksp.setUp()
                 ksp.solve(b, x)
                 best = min(best, time.perf_counter() - t0)

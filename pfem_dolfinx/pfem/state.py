@@ -133,7 +133,9 @@ class RunState:
         stop: The problem's stopping rule has ended the run at this step.
         remeshed_last: The last step ended with a remesh (a checkpoint can be written).
         end_rule: Which rule ended the run.
-        lu_time_s: Wall time of one LU factorization + solve of the last mechanical system.
+        lu_time_s: Wall time of one LU factorization + solve of the last mechanical system,
+            by MUMPS with its defaults (the yardstick of the speed figures).
+        lu_own_time_s: The same with the mechanical solve's own MUMPS controls.
     """
 
     mesh: MeshContext
@@ -149,6 +151,7 @@ class RunState:
     remeshed_last: bool = False
     end_rule: str = "end time"
     lu_time_s: float | None = None
+    lu_own_time_s: float | None = None
 
     def scalars(self) -> dict[str, Any]:
         """The ledger and the counters as plain values (checkpoints)."""

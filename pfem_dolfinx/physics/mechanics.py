@@ -635,11 +635,12 @@ class MechanicsStep:
         return self.solver.solve()
 
     # ----------------------------------------------------------------------------------------
-    def time_linear_solve(self, repeats: int = 3) -> float:
+    def time_linear_solve(self, repeats: int = 3, *, own_options: bool = False) -> float:
         """Wall time (s, best of ``repeats``, slowest rank) of one factorization plus solve of
-        the last assembled mechanical Jacobian with the step's own KSP/PC (MUMPS by default):
-        the reference cost of the speed figures (:meth:`SnesSolver.factor_solve_time`)."""
-        return self.solver.factor_solve_time(repeats=repeats)
+        the last assembled mechanical Jacobian by MUMPS with its defaults, or with the step's
+        own controls (``own_options``, :data:`MECHANICS_OPTIONS`): the reference cost of the
+        speed figures (:meth:`SnesSolver.factor_solve_time`)."""
+        return self.solver.factor_solve_time(repeats=repeats, own_options=own_options)
 
     def displacement_increment(self) -> np.ndarray:
         """Δu at the geometry nodes, shape (n_nodes, 2)."""
