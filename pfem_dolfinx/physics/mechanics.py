@@ -195,8 +195,9 @@ class MechanicsForms:
 MECHANICS_OPTIONS: Mapping[str, Any] = {"mat_mumps_icntl_7": 2}
 """PETSc options of the mechanical solve on top of :data:`fe.snes.DEFAULT_OPTIONS` (the scene's
 ``solver.petsc_mechanics`` overrides them): MUMPS orders the (u, p) system by approximate minimum
-fill (ICNTL(7) = 2). On test-2 states it factorizes in 0.84 of the time of the METIS ordering
-MUMPS picks by itself (docs/parallel.md)."""
+fill (ICNTL(7) = 2): on a test-2 Jacobian the analysis and factorization after a remesh take
+23.7 ms against 38.4 ms with METIS, which MUMPS picks by itself; the refactorizations of the
+Newton iterations cost the same (docs/parallel.md)."""
 
 
 class MechanicsStep:
