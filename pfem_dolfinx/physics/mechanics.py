@@ -39,7 +39,7 @@ import numpy as np
 import ufl
 from dolfinx import fem
 from dolfinx import mesh as dmesh
-from dolfinx.fem.petsc import assign
+from dolfinx.fem.petsc import apply_lifting, assemble_vector, assign, set_bc
 from mpi4py import MPI
 from petsc4py import PETSc
 
@@ -427,12 +427,13 @@ class MechanicsStep:
             self.F, self.w, prefix=MECHANICS_PREFIX, bcs=bcs, options=self._options, J=self.J
         )
         snes = self.solver.snes
-        b, (assemble, args, kargs) = snes.getFunction()
+        b, (_, _, kargs) = snes.getFunction()
         self._bcs = kargs["bcs"]  # the one list the residual and the Jacobian callbacks share
         # The callbacks hold the step weakly: a PETSc object -> callback -> self -> PETSc object
         # cycle would keep the whole mesh (and its MPI communicators) alive until a full gc.
         me = weakref.ref(self)
         w = self.w
+        F_form, J_form = kargs["residual"], kargs["jacobian"]
 
         def function(snes_: Any, x: Any, b_: Any) -> None:
             x.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
@@ -451,7 +452,7 @@ class MechanicsStep:
                 b_.set(np.nan)
                 return
             with me()._timed("residual_assembly"):
-                assemble(snes_, x, b_, *(args or ()), **(kargs or {}))
+                me()._assemble_residual(x, b_, F_form, J_form)
                 me()._add_nodal_load_residual(b_)
 
         A, P, (jac, jargs, jkargs) = snes.getJacobian()
@@ -473,6 +474,37 @@ class MechanicsStep:
         self._owned_p = self.q_map[self.q_map < n_owned]
         self._x_prev: np.ndarray | None = None
         self._f0 = 0.0
+
+    def _assemble_residual(self, x: Any, b: Any, residual: fem.Form, jacobian: fem.Form) -> None:
+        """F(x) into ``b`` as dolfinx's ``fem.petsc.assemble_residual`` does it (the residual,
+        its lifting −J (g − x) by the Dirichlet conditions, the conditions' rows x − g), with
+        the lifting left out when x meets every condition exactly, on owned and ghost entries.
+
+        It then adds ±0 to each entry, so leaving it out changes no bit of F; and it is the
+        costliest part of the assembly (it packs the Jacobian's coefficients and integrates
+        its element matrices on the cells at the conditions), although after the first
+        iterate of a step with fixed conditions the Newton updates keep x on them."""
+        bcs = self._bcs
+        with b.localForm() as b_local:
+            b_local.set(0.0)
+        assemble_vector(b, residual)
+        if not self._meets_conditions(x, bcs):
+            apply_lifting(b, [jacobian], bcs=[bcs], x0=[x], alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.ADD, mode=PETSc.ScatterMode.REVERSE)
+        set_bc(b, bcs, x0=x, alpha=-1.0)
+        b.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+
+    def _meets_conditions(self, x: Any, bcs: Sequence[fem.DirichletBC]) -> bool:
+        """Whether g − x = 0 on every constrained entry of x (its ghosts up to date) on this
+        rank: the lifting of the residual is then zero here (it is local; ranks may differ)."""
+        if not bcs:
+            return True
+        with x.localForm() as x_local:
+            xa = x_local.array_r
+            gap = np.zeros_like(xa)
+            for bc in bcs:
+                bc.set(gap, xa, 1.0)  # g − x on the condition's entries, 0 elsewhere
+        return not np.any(gap)
 
     def _load_dofs(self, blocks: np.ndarray) -> np.ndarray:
         """W dofs (n, 2) of the V blocks ``blocks`` (x and y components)."""
