@@ -119,22 +119,22 @@ class MeshContext:
             timers=timers,
         )
         W, V = self.step.W, self.step.V
+        # One scalar P1 space on this mesh for the nodal Functions that need one: the values of
+        # the platen conditions, the heat step's temperature, its Robin data and boundary source
+        # (each fem.functionspace builds a dofmap again; the remesh makes a new mesh each step).
+        P1 = fem.functionspace(domain, ("Lagrange", 1))
+        cell_nodes = domain.geometry.dofmaps[0]
+        node_to_p1 = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
+        node_to_p1[cell_nodes.ravel()] = P1.dofmap.list[: cell_nodes.shape[0]].ravel()
         # Node-level (V block) bookkeeping for the platen conditions: block b, component c of V
-        # is W dof v_map[2b + c], which is dof inverse[c][that] of the collapsed component space.
+        # is W dof v_map[2b + c] of W's subspace sub[c]; its value is entry block_vc[c][b] of
+        # the P1 Function bc_values[c] (the P1 dof at the block's geometry node).
         self.sub = [W.sub(0).sub(c) for c in (0, 1)]
-        self.sub_collapsed, inverse = [], []
-        n_w = W.dofmap.index_map.size_local + W.dofmap.index_map.num_ghosts
-        for sub in self.sub:
-            Vc, wmap = sub.collapse()
-            inv = np.full(n_w, -1, dtype=np.int32)
-            wmap = np.asarray(wmap, dtype=np.int32).ravel()
-            inv[wmap] = np.arange(wmap.size, dtype=np.int32)
-            self.sub_collapsed.append(Vc)
-            inverse.append(inv)
-        self.bc_values = [fem.Function(Vc) for Vc in self.sub_collapsed]
+        self.bc_values = [fem.Function(P1) for _ in (0, 1)]
         v_map = np.asarray(self.step.v_map).reshape(-1, 2)
         self.block_w = [v_map[:, c].astype(np.int32) for c in (0, 1)]
-        self.block_vc = [inverse[c][v_map[:, c]] for c in (0, 1)]
+        block_p1 = node_to_p1[self.step.block_to_node]
+        self.block_vc = [block_p1, block_p1]
         self.node_map_p = NodeMap.from_space(self.step.Q)
         # Nodal fields come from rank 0 (the particle cloud); every rank takes part in the copy.
         self.from_cloud = domain.comm.bcast(p_nodal is not None, root=0)
@@ -162,12 +162,11 @@ class MeshContext:
         self.source: fem.Function | None = None
         self.heat_in: fem.Function | None = None
         if settings.thermal:
-            self.source = fem.Function(fem.functionspace(domain, ("DG", 0)), name="Q")
+            self.source = fem.Function(dg0, name="Q")
             if heat_forms is not None and heat_forms.q_in is not None:
-                self.heat_in = fem.Function(fem.functionspace(domain, ("Lagrange", 1)))
+                self.heat_in = fem.Function(P1)
             self.robin: tuple[fem.Function, fem.Function] | None = None
             if heat_forms is not None and heat_forms.robin:
-                P1 = fem.functionspace(domain, ("Lagrange", 1))
                 self.robin = (fem.Function(P1, name="beta"), fem.Function(P1, name="T_far"))
             self.heat = HeatStep(
                 domain,
@@ -179,6 +178,7 @@ class MeshContext:
                 forms=heat_forms,
                 petsc_options=settings.petsc_heat,
                 robin=self.robin,
+                space=P1,
             )
             # V block -> temperature dof (through the geometry node of each)
             self.block_to_T = self.heat.node_to_dof[self.step.block_to_node]

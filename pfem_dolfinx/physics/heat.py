@@ -127,6 +127,9 @@ class HeatStep:
         petsc_options: Scene PETSc options (prefix ``pfem_heat_``).
         robin: ``(β, T_far)`` P1 Functions of :attr:`space`'s layout for the forms' nodal
             conductance (see :class:`HeatForms`), or None.
+        space: The P1 space of the temperature, when the caller has made it already (one
+            ``fem.functionspace(domain, ("Lagrange", 1))`` for several Functions, as
+            ``boundary_source`` and ``robin`` need); by default it is made here.
     """
 
     def __init__(
@@ -142,6 +145,7 @@ class HeatStep:
         forms: HeatForms | None = None,
         petsc_options: Mapping[str, Any] | None = None,
         robin: tuple[fem.Function, fem.Function] | None = None,
+        space: fem.FunctionSpace | None = None,
     ) -> None:
         if forms is None:
             forms = HeatForms(
@@ -152,7 +156,7 @@ class HeatStep:
                 boundary_source=boundary_source is not None,
                 robin=robin is not None,
             )
-        self.space = fem.functionspace(domain, forms.P1)
+        self.space = fem.functionspace(domain, forms.P1) if space is None else space
         self.T = fem.Function(self.space, name="T_new")
         self.T_n = fem.Function(self.space, name="T")  # the converged temperature
         self.T_n.x.array[:] = T0_K
