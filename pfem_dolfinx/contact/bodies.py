@@ -35,6 +35,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from pfem_dolfinx.contact.kernels import polygon_signed_distance
+
 __all__ = [
     "SURFACE_PARTS",
     "clearance_shift",
@@ -100,34 +102,13 @@ def convex_polygon_signed_distance(x: Array, vertices: Array) -> tuple[Array, Ar
     Returns:
         ``(d, g)``: d < 0 inside; g = ∇d, the outward unit normal at the closest boundary point
         (for points inside, the outward normal of the nearest edge).
+
+    The loop is :func:`pfem_dolfinx.contact.kernels.polygon_signed_distance`: per point and
+    edge the projection clipped to the edge, the nearest edge (the first of equals) and the
+    signed distances to the edges' lines (inside: the largest, the first of equals).
     """
-    x = np.asarray(x, dtype=np.float64).reshape(-1, 2)
-    a = vertices
-    b = np.roll(vertices, -1, axis=0)
-    e = b - a
-    length = np.linalg.norm(e, axis=1)
-    t_hat = e / length[:, None]
-    n_out = np.stack([t_hat[:, 1], -t_hat[:, 0]], axis=1)  # CCW: outward = tangent turned -90°
-    rel = x[:, None, :] - a[None, :, :]  # (n, m, 2)
-    s = np.clip(np.einsum("nmk,mk->nm", rel, t_hat), 0.0, length[None, :])
-    closest = a[None, :, :] + s[..., None] * t_hat[None, :, :]
-    diff = x[:, None, :] - closest
-    dist = np.linalg.norm(diff, axis=2)
-    plane = np.einsum("nmk,mk->nm", rel, n_out)  # signed distance to each edge's line
-    inside = np.all(plane <= 0.0, axis=1)
-    k = np.argmin(dist, axis=1)
-    rows = np.arange(x.shape[0])
-    d_out = dist[rows, k]
-    safe = np.maximum(d_out, 1e-300)[:, None]
-    g_out = diff[rows, k] / safe
-    j = np.argmax(plane, axis=1)
-    d = np.where(inside, plane[rows, j], d_out)
-    g = np.where(inside[:, None], n_out[j], g_out)
-    # A point exactly on an edge (d_out = 0) takes that edge's outward normal.
-    on = (~inside) & (d_out == 0.0)
-    if np.any(on):
-        g[on] = n_out[k[on]]
-    return d, g
+    x = np.ascontiguousarray(np.asarray(x, dtype=np.float64).reshape(-1, 2))
+    return polygon_signed_distance(x, np.ascontiguousarray(vertices, dtype=np.float64))
 
 
 #: Parts of the contact side of the cutting tool, by index of :meth:`CuttingTool.surface_part`.

@@ -59,13 +59,12 @@ evaluates the contact of the whole boundary; each keeps the values of its own bo
 from __future__ import annotations
 
 import dataclasses
-import itertools
 from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from pfem_dolfinx.contact.kernels import facing_pairs
 from pfem_dolfinx.contact.penalty import ContactParameters, ContactResult
 
 if TYPE_CHECKING:
@@ -205,33 +204,24 @@ class SelfContact:
         L = np.linalg.norm(seg, axis=1)
         t_hat = seg / np.maximum(L, 1e-300)[:, None]
         n_out = np.stack([t_hat[:, 1], -t_hat[:, 0]], axis=1)
-        node_n = np.zeros((n, 2))
-        np.add.at(node_n, a, n_out)
-        np.add.at(node_n, b, n_out)
-        node_n /= np.maximum(np.linalg.norm(node_n, axis=1), 1e-300)[:, None]
-        nodes = np.unique(edges)
-        mid = 0.5 * (X[a] + X[b])
         watch = max(self.WATCH * self.layer, float(L.max()))  # pairs whose approach counts
         reach = 0.5 * float(L.max()) + watch
-        cand = cKDTree(mid).query_ball_point(X[nodes], r=reach)
-        counts = np.fromiter(map(len, cand), dtype=np.int64, count=len(cand))
-        if counts.sum() == 0:
+        # the facing pairs (of the segments whose midpoints are within reach of the node, more
+        # than `hops` steps away along the boundary), sorted by node, then segment: a node over
+        # a segment's end vertex projects onto both neighbours at ξ = 1 and ξ = 0 (and, over a
+        # convex corner, onto neither): the tolerance XI_TOL keeps it on one of them
+        i, j, finite = facing_pairs(
+            X, edges, self._near, L, t_hat, n_out, reach, watch, self.layer,
+            -self.XI_TOL, 1.0 + self.XI_TOL,
+        )  # fmt: skip
+        if not finite:
+            raise ValueError("data must be finite, check for nan or inf values")
+        if i.size == 0:
             return force, tangent, power, gap, empty
-        i = np.repeat(nodes, counts)
-        j = np.fromiter(itertools.chain.from_iterable(cand), dtype=np.int64, count=counts.sum())
-        near = self._near[i]
-        keep = ~(np.any(near == a[j][:, None], axis=1) | np.any(near == b[j][:, None], axis=1))
-        i, j = i[keep], j[keep]
         rel = X[i] - X[a[j]]
         xi = np.einsum("nk,nk->n", rel, t_hat[j]) / np.maximum(L[j], 1e-300)
         g = np.einsum("nk,nk->n", rel, n_out[j])
         delta = np.full(j.size, self.layer)
-        # a node over a segment's end vertex projects onto both neighbours at ξ = 1 and ξ = 0
-        # (and, over a convex corner, onto neither): the tolerance keeps it on one of them
-        inside = (xi >= -self.XI_TOL) & (xi <= 1.0 + self.XI_TOL)
-        facing = (np.einsum("nk,nk->n", node_n[i], n_out[j]) < 0.0) & inside
-        ok = facing & (g < watch) & (g > -delta)
-        i, j, xi, g, delta = i[ok], j[ok], xi[ok], g[ok], delta[ok]
         # the nearest point of the segment: beyond an end it is the end vertex, and the gap is
         # the distance to it along its own direction, which is the segment's normal at the end
         # (continuous); with the line's gap and normal a node under a convex corner of the
