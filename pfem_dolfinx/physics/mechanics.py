@@ -275,6 +275,9 @@ class MechanicsStep:
         self.push_k = fem.Function(S4, name="pushed_stress")
         self.D_k = fem.Function(fem.functionspace(domain, el["D16"]), name="tangent")
         self._dg_dofs = S4.dofmap.list[: self.n_cells, 0]
+        # DG0 dofs numbered as the cells (so in dolfinx 0.11): cell values are copied as one
+        # block instead of through the index array, the same values (:meth:`_set_cells`)
+        self._dg_in_cell_order = bool(np.array_equal(self._dg_dofs, np.arange(self.n_cells)))
         DG0 = fem.functionspace(domain, el["DG0"])
         self.mu_cells = fem.Function(DG0, name="mu")
         self.kappa_cells = fem.Function(DG0, name="kappa")
@@ -629,13 +632,20 @@ class MechanicsStep:
             f, self.state_n, self.dt, self.T_K, self.T_n_K, p_n=p_cell, structure=False
         )
         self.state = new
-        self.s_k.x.array.reshape(-1, 4)[self._dg_dofs] = new.tau_dev
-        self.e_k.x.array.reshape(-1, 4)[self._dg_dofs] = almansi_voigt(f)
+        self._set_cells(self.s_k, new.tau_dev)
+        self._set_cells(self.e_k, almansi_voigt(f))
         tau = self.state_n.tau_dev.copy()
         tau[:, :3] += p_cell[:, None]
-        self.tau_n.x.array.reshape(-1, 4)[self._dg_dofs] = tau
-        self.push_k.x.array.reshape(-1, 4)[self._dg_dofs] = pushed_stress_voigt(f, tau)
-        self.D_k.x.array.reshape(-1, 16)[self._dg_dofs] = D.reshape(self.n_cells, 16)
+        self._set_cells(self.tau_n, tau)
+        self._set_cells(self.push_k, pushed_stress_voigt(f, tau))
+        self._set_cells(self.D_k, D.reshape(self.n_cells, 16))
+
+    def _set_cells(self, fn: fem.Function, values: np.ndarray) -> None:
+        """The DG0 Function ``fn`` (a value of width k per cell) from per-cell rows (n, k)."""
+        if self._dg_in_cell_order:
+            fn.x.array[: values.size] = values.ravel()
+        else:
+            fn.x.array.reshape(-1, values.shape[1])[self._dg_dofs] = values
 
     def destroy(self) -> None:
         """Destroy the PETSc solver of this mesh (collectively; see :meth:`SnesSolver.destroy`)."""
