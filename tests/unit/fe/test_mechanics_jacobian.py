@@ -15,10 +15,12 @@ import dolfinx_solver  # noqa: F401  (must precede dolfinx / petsc4py)
 
 # isort: split
 
+import dolfinx.fem.petsc  # noqa: F401  (fem.petsc)
 import numpy as np
 import pytest
 from dolfinx import fem
 from mpi4py import MPI
+from petsc4py import PETSc
 
 from pfem_dolfinx import materials
 from pfem_dolfinx.fe.meshes import unit_square
@@ -106,4 +108,52 @@ def test_without_the_push_forward_the_jacobian_is_off_by_the_stress_over_the_mod
     step, x = _flowing_step()
     err, _ = _directional_error(step, x, push_forward=False)
     assert err > 1e-3, err
+    step.destroy()
+
+
+def _residuals(step, x):
+    """F(x) by MechanicsStep._assemble_residual and by dolfinx's fem.petsc.assemble_residual,
+    with the coefficients of the return map at x (the same for both)."""
+    from dolfinx.fem.petsc import assemble_residual, assign
+
+    assign(x, step.w)
+    step._constitutive()
+    F, J = step.solver.problem.F, step.solver.problem.J
+    ours, theirs = x.duplicate(), x.duplicate()
+    step._assemble_residual(x, ours, F, J)
+    assemble_residual(None, x, theirs, step.w, F, J, step._bcs)
+    return ours, theirs
+
+
+@pytest.mark.mpi
+def test_the_residual_is_dolfinx_s_with_the_lifting_left_out_only_where_it_vanishes():
+    """The residual leaves out the Dirichlet lifting −J (g − x) when the iterate meets every
+    condition exactly (it adds ±0 then); it must equal dolfinx's assemble_residual bit for bit,
+    on an iterate on the conditions and on one off them, where the lifting is not zero."""
+    step, x = _flowing_step()
+    W0 = step.W.sub(0)
+    h = 1e-3
+    bottom = fem.locate_dofs_geometrical((W0, step.V), lambda y: np.isclose(y[1], 0.0))
+    top = fem.locate_dofs_geometrical((W0, step.V), lambda y: np.isclose(y[1], h))
+    fixed, pressed = fem.Function(step.V), fem.Function(step.V)
+    pressed.x.array.reshape(-1, 2)[:] = (0.0, -1e-5)
+    bcs = [fem.dirichletbc(fixed, bottom, W0), fem.dirichletbc(pressed, top, W0)]
+    step.build(bcs)
+    on = x.copy()
+    fem.petsc.set_bc(on, bcs)  # Δu = g on the conditions' dofs, the flowing iterate elsewhere
+    on.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    assert step._meets_conditions(on, step._bcs)
+    ours, theirs = _residuals(step, on)
+    assert np.array_equal(ours.array, theirs.array)
+    off = x.copy()  # the flowing iterate: Δu ≠ g at the top and bottom
+    off.ghostUpdate(addv=PETSc.InsertMode.INSERT, mode=PETSc.ScatterMode.FORWARD)
+    off_here = not step._meets_conditions(off, step._bcs)
+    assert step.domain.comm.allreduce(off_here, op=MPI.LOR)
+    ours, theirs = _residuals(step, off)
+    assert np.array_equal(ours.array, theirs.array)
+    # and there the lifting matters: the residual without it is another vector
+    step._meets_conditions = lambda *_: True
+    skipped, _ = _residuals(step, off)
+    differs = not np.array_equal(skipped.array, theirs.array)
+    assert step.domain.comm.allreduce(differs, op=MPI.LOR)
     step.destroy()
