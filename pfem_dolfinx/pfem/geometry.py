@@ -11,10 +11,23 @@ import numpy as np
 import numpy.typing as npt
 from scipy.spatial import cKDTree
 
+from pfem_dolfinx.pfem.geometry_kernels import (
+    best_barycentric,
+    centroids_reach,
+    inside_box,
+    match_cells_kernel,
+    nearest_rows,
+    quality_only,
+    quality_parts,
+    signed_areas_kernel,
+    unique_edges_kernel,
+)
+
 __all__ = [
     "boundary_edges",
     "ccw_cells",
     "cell_quality",
+    "cell_quality_only",
     "locate",
     "match_cells",
     "polygon_area",
@@ -83,9 +96,27 @@ def signed_areas(x: npt.NDArray[np.float64], cells: npt.ArrayLike) -> npt.NDArra
         Areas, shape ``(m,)``.
     """
     c = np.asarray(cells)
+    if _kernel_ok(x, c):
+        return signed_areas_kernel(x, c)
     p0, p1, p2 = x[c[:, 0]], x[c[:, 1]], x[c[:, 2]]
     d1, d2 = p1 - p0, p2 - p0
     return 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
+
+
+def _kernel_ok(x: np.ndarray, c: np.ndarray) -> bool:
+    """Whether the compiled kernels take ``(x, cells)``: float64 points ``(n, 2)``, integer
+    triangles ``(m, 3)`` indexing them (the kernels do not check bounds; anything else takes
+    the NumPy path, which raises or broadcasts as it always did)."""
+    return (
+        isinstance(x, np.ndarray)
+        and x.dtype == np.float64
+        and x.ndim == 2
+        and x.shape[1] == 2
+        and c.ndim == 2
+        and c.shape[1] == 3
+        and c.dtype.kind in "iu"
+        and (c.size == 0 or (int(c.min()) >= 0 and int(c.max()) < x.shape[0]))
+    )
 
 
 def polygon_area(x: npt.NDArray[np.float64], segments: npt.ArrayLike) -> float:
@@ -118,6 +149,10 @@ def cell_quality(
         ``√3 l_max² / (4 A)`` (``inf`` for degenerate or inverted cells).
     """
     c = np.asarray(cells)
+    if _kernel_ok(x, c):
+        quality, s, aspect = quality_parts(x, c)
+        with np.errstate(invalid="ignore"):
+            return quality, np.degrees(np.arcsin(s)), aspect
     area = signed_areas(x, c)
     p = x[c]
     l2 = np.stack(
@@ -138,6 +173,14 @@ def cell_quality(
     return quality, min_angle, aspect
 
 
+def cell_quality_only(x: npt.NDArray[np.float64], cells: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """The quality ``4√3 A / Σ l²`` of :func:`cell_quality` alone."""
+    c = np.asarray(cells)
+    if _kernel_ok(x, c):
+        return quality_only(x, c)
+    return cell_quality(x, c)[0]
+
+
 def _edge_keys(e: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], int]:
     n = int(e.max()) + 1 if e.size else 1
     lo = np.minimum(e[:, 0], e[:, 1])
@@ -148,6 +191,8 @@ def _edge_keys(e: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], int]:
 def unique_edges(cells: npt.ArrayLike) -> npt.NDArray[np.int64]:
     """Unique undirected edges ``(a, b)`` with ``a < b`` of a triangle mesh."""
     c = np.asarray(cells, dtype=np.int64)
+    if c.ndim == 2 and c.shape[1] == 3 and c.size and int(c.min()) >= 0:
+        return unique_edges_kernel(c)
     e = np.concatenate([c[:, [0, 1]], c[:, [1, 2]], c[:, [2, 0]]])
     key, n = _edge_keys(e)
     u = _sorted_unique(key)
@@ -195,8 +240,12 @@ def match_cells(
     Returns:
         Parent index per new cell (``-1`` where no old cell has the same vertex set).
     """
-    a = np.sort(np.asarray(old_cells, dtype=np.int64), axis=1)
-    b = np.sort(np.asarray(new_cells, dtype=np.int64), axis=1)
+    oc = np.asarray(old_cells, dtype=np.int64)
+    nc = np.asarray(new_cells, dtype=np.int64)
+    if oc.ndim == 2 and oc.shape[1] == 3 and nc.ndim == 2 and nc.shape[1] == 3:
+        return match_cells_kernel(oc, nc)
+    a = np.sort(oc, axis=1)
+    b = np.sort(nc, axis=1)
     allc = np.concatenate([a, b])
     src = np.concatenate([np.arange(a.shape[0]), -1 - np.arange(b.shape[0])])
     if allc.size and allc.min() >= 0 and allc.max() < 2**21:
@@ -243,6 +292,16 @@ def locate(
     k = points.shape[0]
     if k == 0:
         return np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0, bool)
+    if (
+        _kernel_ok(x, cells)
+        and cells.shape[0] > 0
+        and isinstance(points, np.ndarray)
+        and points.dtype == np.float64
+        and points.shape == (k, 2)
+    ):
+        found = _locate_compiled(points, x, cells, candidates)
+        if found is not None:
+            return found
     centroids = x[cells].mean(axis=1)
     # only cells near the points can contain them: a tree over those alone
     lo, hi = points.min(axis=0), points.max(axis=0)
@@ -269,6 +328,37 @@ def locate(
     b = np.clip(b, 0.0, None)
     b /= b.sum(axis=1, keepdims=True)
     return cand[rows, best].astype(np.int64), b, inside
+
+
+def _locate_compiled(
+    points: npt.NDArray[np.float64],
+    x: npt.NDArray[np.float64],
+    cells: npt.NDArray[np.int64],
+    candidates: int,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64], npt.NDArray[np.bool_]] | None:
+    """:func:`locate` with compiled loops and the nearest centroids by brute force (a few
+    points are located per remesh; building the tree over the cells cost more than the rest),
+    or ``None`` where the result could differ: where two of a point's nearest centroids are
+    as near (the tree's order among equals), and for many points (the tree is faster)."""
+    k = points.shape[0]
+    centroids, reach2 = centroids_reach(x, cells)
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    reach = 2.0 * float(np.sqrt(reach2))
+    near = inside_box(centroids, lo - reach, hi + reach)
+    if near.size == 0:
+        near = np.arange(cells.shape[0])
+    nc = min(candidates, near.size)
+    if nc < 1 or k * near.size > 4_000_000:
+        return None
+    pos, ambiguous = nearest_rows(points, centroids, near, nc)
+    if ambiguous:
+        return None
+    cand = near[pos]
+    best, b = best_barycentric(points, x, cells, cand)
+    inside = b.min(axis=1) >= -1e-12
+    b = np.clip(b, 0.0, None)
+    b /= b.sum(axis=1, keepdims=True)
+    return cand[np.arange(k), best].astype(np.int64), b, inside
 
 
 def ccw_cells(x: npt.NDArray[np.float64], cells: npt.NDArray[np.int64]) -> npt.NDArray[np.int64]:

@@ -288,12 +288,11 @@ def remesh(
     n_chords_split = 0
     bremover = BoundaryRemover(cloud, prm, area_before)
     if old_cells is not None:
-        edges = unique_edges(old_cells)
-        h0 = (
-            prm.h0
-            if prm.h0 is not None
-            else float(np.mean(np.linalg.norm(cloud.x[edges[:, 1]] - cloud.x[edges[:, 0]], axis=1)))
-        )
+        if prm.h0 is not None:
+            h0 = prm.h0
+        else:
+            edges = unique_edges(old_cells)
+            h0 = float(np.mean(np.linalg.norm(cloud.x[edges[:, 1]] - cloud.x[edges[:, 0]], axis=1)))
         h_cell = target_size(
             area,
             None if indicator is None else np.asarray(indicator, dtype=np.float64),

@@ -22,13 +22,14 @@ from scipy.spatial import Delaunay, cKDTree
 from pfem_dolfinx.pfem.geometry import (
     boundary_edges,
     ccw_cells,
-    cell_quality,
+    cell_quality_only,
     locate,
     orientation,
     signed_areas,
     triangle_area_abs,
     unique_edges,
 )
+from pfem_dolfinx.pfem.geometry_kernels import close_pairs
 from pfem_dolfinx.pfem.particles import ParticleCloud
 
 
@@ -188,20 +189,24 @@ def select_crowded(
     if not np.any(finite):
         return already
     r = params.remove_factor * float(np.max(h_node[finite]))
-    pairs = cKDTree(cloud.x).query_pairs(r, output_type="ndarray")
-    if pairs.shape[0] == 0:
-        return already
-    d = np.linalg.norm(cloud.x[pairs[:, 0]] - cloud.x[pairs[:, 1]], axis=1)
-    hp = np.minimum(h_node[pairs[:, 0]], h_node[pairs[:, 1]])
-    close = d < params.remove_factor * hp
-    pairs, d = pairs[close], d[close]
+    found = _close_pairs_grid(cloud.x, h_node, params.remove_factor, r, already)
+    if found is None:
+        pairs = cKDTree(cloud.x).query_pairs(r, output_type="ndarray")
+        if pairs.shape[0] == 0:
+            return already
+        d = np.linalg.norm(cloud.x[pairs[:, 0]] - cloud.x[pairs[:, 1]], axis=1)
+        hp = np.minimum(h_node[pairs[:, 0]], h_node[pairs[:, 1]])
+        close = d < params.remove_factor * hp
+        pairs, d, hp = pairs[close], d[close], hp[close]
+    else:
+        pairs, d, hp = found
     order = np.argsort(d, kind="stable")
     removed = np.zeros(cloud.n, dtype=bool)
     removed[already] = True
     keeper = np.zeros(cloud.n, dtype=bool)
     bnd = bremover.on_boundary
     prot = bremover.protected
-    squeezed = d[order] < params.protected_remove_factor * hp[close][order]
+    squeezed = d[order] < params.protected_remove_factor * hp[order]
     for (i, j), tight in zip(pairs[order], squeezed, strict=True):
         if removed[i] or removed[j] or (keeper[i] and keeper[j]):
             continue
@@ -217,6 +222,39 @@ def select_crowded(
             keeper[o] = True
             break
     return np.flatnonzero(removed).astype(np.int64)
+
+
+def _close_pairs_grid(
+    x: npt.NDArray[np.float64],
+    h_node: npt.NDArray[np.float64],
+    factor: float,
+    r: float,
+    already: npt.NDArray[np.int64],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The close pairs of :func:`select_crowded` (``i < j``, distance below ``factor`` times the
+    smaller ``h``), their distances and smaller ``h``, found on a grid instead of from all the
+    pairs within ``r`` (the largest such radius; ~25 times more pairs on a graded mesh), or
+    ``None`` where the result could differ from the k-d tree's: after the stable sort by
+    distance, the order of the pairs is the tree's only among equal distances, and a pair at
+    ``r`` to roundoff is the tree's call. ``None`` also for non-finite sizes or positions (they
+    take the tree's path as they always did)."""
+    if x.shape[0] < 2 or not (np.all(np.isfinite(h_node)) and np.all(np.isfinite(x))):
+        return None
+    r_min = factor * float(np.min(h_node))
+    if not (r_min > 0.0 and r >= r_min):
+        return None
+    # squares of about the smallest radius, but at most ~64 per particle (any size is exact)
+    cell = 1.001 * max(r_min, 0.25 * r)
+    ext = np.ptp(x, axis=0)
+    squares = (ext[0] / cell + 1.0) * (ext[1] / cell + 11.0)
+    cell *= max(1.0, float(np.sqrt(squares / (64.0 * x.shape[0] + 1024.0))))
+    p0, p1, d = close_pairs(x, h_node, factor, cell)
+    if d.size == 0:
+        # the tree's path returns ``already`` as given if no pair at all is within r
+        return None if np.any(np.diff(already) <= 0) else (np.zeros((0, 2), np.int64), d, d)
+    if float(np.max(d)) >= r * (1.0 - 1e-9) or np.unique(d).size != d.size:
+        return None
+    return np.stack([p0, p1], axis=1), d, np.minimum(h_node[p0], h_node[p1])
 
 
 def insertion(
@@ -408,7 +446,7 @@ def smooth(
     n = x.shape[0]
     xs = x.copy()
     moved = np.zeros(n, dtype=bool)
-    q, _, _ = cell_quality(xs, cells)
+    q = cell_quality_only(xs, cells)
     poor = np.flatnonzero(q < params.smooth_quality)
     if poor.size == 0 or params.smooth_iterations <= 0:
         return xs, moved
@@ -431,7 +469,7 @@ def smooth(
         trial[idx] = (adj[idx] @ xs) / deg[idx, None]
         accept = cand.copy()
         while np.any(accept):
-            qt, _, _ = cell_quality(np.where(accept[:, None], trial, xs), lc)
+            qt = cell_quality_only(np.where(accept[:, None], trial, xs), lc)
             worst_after = _node_min(node_of, cell_of, qt, n)
             # a move is kept only if the worst cell around the node improves, and stays valid
             bad = accept & ((worst_after <= worst_before) | (worst_after <= 0.0))
@@ -442,7 +480,7 @@ def smooth(
             break
         xs = np.where(accept[:, None], trial, xs)
         moved |= accept
-        q[local] = cell_quality(xs, lc)[0]
+        q[local] = cell_quality_only(xs, lc)
         poor = np.flatnonzero(q < params.smooth_quality)
         if poor.size == 0:
             break
