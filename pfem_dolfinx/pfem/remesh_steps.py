@@ -246,7 +246,7 @@ def _close_pairs_grid(
     # squares of about the smallest radius, but at most ~64 per particle (any size is exact)
     cell = 1.001 * max(r_min, 0.25 * r)
     ext = np.ptp(x, axis=0)
-    squares = (ext[0] / cell + 1.0) * (ext[1] / cell + 11.0)
+    squares = (ext[0] / cell + 1.0) * (ext[1] / cell + 1.0)
     cell *= max(1.0, float(np.sqrt(squares / (64.0 * x.shape[0] + 1024.0))))
     p0, p1, d = close_pairs(x, h_node, factor, cell)
     if d.size == 0:

@@ -18,26 +18,11 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
     return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
 
 
-def _numpy_quality(x, c):
-    p0, p1, p2 = x[c[:, 0]], x[c[:, 1]], x[c[:, 2]]
-    d1, d2 = p1 - p0, p2 - p0
-    area = 0.5 * (d1[:, 0] * d2[:, 1] - d1[:, 1] * d2[:, 0])
-    p = x[c]
-    l2 = np.stack(
-        [
-            np.sum((p[:, 1] - p[:, 2]) ** 2, axis=1),
-            np.sum((p[:, 2] - p[:, 0]) ** 2, axis=1),
-            np.sum((p[:, 0] - p[:, 1]) ** 2, axis=1),
-        ],
-        axis=1,
-    )
-    with np.errstate(all="ignore"):
-        q = 4.0 * geo._SQRT3 * area / np.sum(l2, axis=1)
-        ls = np.sort(l2, axis=1)
-        s = np.clip(2.0 * area / np.sqrt(ls[:, 1] * ls[:, 2]), -1.0, 1.0)
-        ang = np.degrees(np.arcsin(s))
-        aspect = np.where(area > 0.0, geo._SQRT3 * ls[:, 2] / (4.0 * area), np.inf)
-    return area, q, ang, aspect
+def _numpy_quality(x, c, monkeypatch):
+    """Areas, qualities, angles and aspects by geometry.py's NumPy path (the kernels off)."""
+    with monkeypatch.context() as m:
+        m.setattr(geo, "_kernel_ok", lambda *_: False)
+        return (geo.signed_areas(x, c), *geo.cell_quality(x, c))
 
 
 def _grid_or_random(rng, trial):
@@ -52,7 +37,7 @@ def _grid_or_random(rng, trial):
 
 
 @pytest.mark.parametrize("trial", range(12))
-def test_areas_quality_edges(trial):
+def test_areas_quality_edges(trial, monkeypatch):
     rng = np.random.default_rng(trial)
     x = rng.standard_normal((1500, 2)) * 10.0 ** float(rng.integers(-6, 3))
     if trial % 3 == 0:
@@ -61,7 +46,7 @@ def test_areas_quality_edges(trial):
         x[rng.integers(0, 1500, 10)] = np.nan
     c = rng.integers(0, 1500, (6000, 3))
     c[:30, 1] = c[:30, 0]
-    area, q, ang, aspect = _numpy_quality(x, c)
+    area, q, ang, aspect = _numpy_quality(x, c, monkeypatch)
     assert _same(geo.signed_areas(x, c), area)
     for got, want in zip(geo.cell_quality(x, c), (q, ang, aspect), strict=True):
         assert _same(got, want)
