@@ -54,6 +54,17 @@ def build_mesh(
     return dmesh.create_mesh(comm, c, domain or reference_domain(), x, partitioner)
 
 
+def node_dofs(space: fem.FunctionSpace) -> npt.NDArray[np.int32]:
+    """The dof (block, for a vector space) of a P1 space at each geometry node of its mesh
+    (local nodes): the P1 geometry and the space's dofmap list the vertices of a cell in the
+    same order."""
+    msh = space.mesh
+    cells = msh.geometry.dofmaps[0]
+    out = np.empty(msh.geometry.x.shape[0], dtype=np.int32)
+    out[cells.ravel()] = space.dofmap.list[: cells.shape[0]].ravel()
+    return out
+
+
 @dataclasses.dataclass(frozen=True)
 class NodeMap:
     """Map between the P1 dofs of a space on this rank and the input points of its mesh.

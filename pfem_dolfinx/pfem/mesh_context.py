@@ -24,7 +24,7 @@ from mpi4py import MPI
 
 from pfem_dolfinx import materials
 from pfem_dolfinx.analysis.timing import Timers
-from pfem_dolfinx.fe.parallel import NodeMap, scatter_nodal
+from pfem_dolfinx.fe.parallel import NodeMap, node_dofs, scatter_nodal
 from pfem_dolfinx.materials import MaterialState
 from pfem_dolfinx.pfem.state import CELL_OUTPUT, CELL_WIDTH, pack_state, unpack_state
 from pfem_dolfinx.physics.heat import HeatForms, HeatStep
@@ -123,9 +123,6 @@ class MeshContext:
         # the platen conditions, the heat step's temperature, its Robin data and boundary source
         # (each fem.functionspace builds a dofmap again; the remesh makes a new mesh each step).
         P1 = fem.functionspace(domain, ("Lagrange", 1))
-        cell_nodes = domain.geometry.dofmaps[0]
-        node_to_p1 = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
-        node_to_p1[cell_nodes.ravel()] = P1.dofmap.list[: cell_nodes.shape[0]].ravel()
         # Node-level (V block) bookkeeping for the platen conditions: block b, component c of V
         # is W dof v_map[2b + c] of W's subspace sub[c]; its value is entry block_vc[c][b] of
         # the P1 Function bc_values[c] (the P1 dof at the block's geometry node).
@@ -133,7 +130,7 @@ class MeshContext:
         self.bc_values = [fem.Function(P1) for _ in (0, 1)]
         v_map = np.asarray(self.step.v_map).reshape(-1, 2)
         self.block_w = [v_map[:, c].astype(np.int32) for c in (0, 1)]
-        block_p1 = node_to_p1[self.step.block_to_node]
+        block_p1 = node_dofs(P1)[self.step.block_to_node]
         self.block_vc = [block_p1, block_p1]
         self.node_map_p = NodeMap.from_space(self.step.Q)
         # Nodal fields come from rank 0 (the particle cloud); every rank takes part in the copy.

@@ -30,6 +30,7 @@ from dolfinx import mesh as dmesh
 from mpi4py import MPI
 
 from pfem_dolfinx.fe.forms import compile_forms, forms_on_mesh
+from pfem_dolfinx.fe.parallel import node_dofs
 from pfem_dolfinx.fe.snes import HEAT_PREFIX, SnesSolver
 from pfem_dolfinx.forms import boundary_heat_input, heat_backward_euler, lumped_robin
 
@@ -224,10 +225,7 @@ class HeatStep:
         tdim = domain.topology.dim
         imap = domain.topology.index_map(tdim)
         self._cell_dofs = self.space.dofmap.list[: imap.size_local + imap.num_ghosts]
-        # geometry node -> dof of the temperature space (both list the cell's vertices in order)
-        nodes = domain.geometry.dofmaps[0][: self._cell_dofs.shape[0]]
-        self.node_to_dof = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
-        self.node_to_dof[nodes.ravel()] = self._cell_dofs.ravel()
+        self.node_to_dof = node_dofs(self.space)  # geometry node -> temperature dof
 
     def _operator_inputs(self) -> tuple:
         """Everything the matrix depends on: the problem is linear in T (constant ρc and k), so

@@ -45,6 +45,7 @@ from petsc4py import PETSc
 
 from pfem_dolfinx.analysis.timing import Timers
 from pfem_dolfinx.fe.forms import compile_forms, forms_on_mesh
+from pfem_dolfinx.fe.parallel import node_dofs
 from pfem_dolfinx.fe.snes import MECHANICS_PREFIX, SnesSolver, SolveInfo
 from pfem_dolfinx.forms import (
     in_plane,
@@ -321,8 +322,7 @@ class MechanicsStep:
         self._cell_v = self.V.dofmap.list[: self.n_cells]
         self._cell_q = self.Q.dofmap.list[: self.n_cells]
         # node (geometry) -> P1 dof of V, for moving the mesh by Δu
-        self._node_to_dof = np.empty(domain.geometry.x.shape[0], dtype=np.int32)
-        self._node_to_dof[self._cell_nodes.ravel()] = self._cell_v.ravel()
+        self._node_to_dof = node_dofs(self.V)
 
     def _bind(self, name: str, spaces: list[fem.FunctionSpace], **extra: fem.Function) -> fem.Form:
         """The compiled form ``name`` on this mesh (no JIT); ``extra`` replaces functions."""
