@@ -54,8 +54,9 @@ class Checkpoint:
         comm_size: Ranks of the run that wrote it.
         cloud: The particle cloud (with its nodal fields) the mesh is built from.
         cells: Its triangles.
-        cell_rows: The cell variables in the layout of :data:`~pfem_dolfinx.pfem.cell_layout.
-            CELL_FIELDS`, in the cells' order.
+        cell_rows: The cell variables in the cells' order, in the columns of ``cell_layout``.
+        cell_layout: Those columns, (name, width) in order (:attr:`~pfem_dolfinx.pfem.
+            cell_layout.CellLayout.fields` of the model's layout).
         bodies_T: The nodal temperature of each conducting body, by name.
         problem_arrays: The problem's own arrays.
     """
@@ -70,6 +71,7 @@ class Checkpoint:
     cloud: ParticleCloud | None = None
     cells: np.ndarray | None = None
     cell_rows: np.ndarray | None = None
+    cell_layout: tuple[tuple[str, int], ...] = ()
     bodies_T: dict[str, np.ndarray] | None = None
     problem_arrays: dict[str, np.ndarray] | None = None
 
@@ -88,8 +90,6 @@ def remove_stale(directory: Path) -> None:
 
 def write(directory: Path, checkpoint: Checkpoint, comm: MPI.Comm) -> None:
     """Store a checkpoint in ``directory`` (rank 0 writes; every rank returns together)."""
-    from pfem_dolfinx.pfem.cell_layout import CELL_FIELDS
-
     if comm.rank != 0:
         comm.Barrier()
         return
@@ -107,7 +107,7 @@ def write(directory: Path, checkpoint: Checkpoint, comm: MPI.Comm) -> None:
     meta = {
         "t": c.t, "dt_next": c.dt_next, "step": c.step, "next_id": int(cloud.next_id),
         "state": c.state, "problem": c.problem, "history": c.history,
-        "comm_size": c.comm_size, "cell_layout": [list(f) for f in CELL_FIELDS],
+        "comm_size": c.comm_size, "cell_layout": [list(f) for f in c.cell_layout],
     }  # fmt: skip
     (directory / f"{PREFIX}.tmp.json").write_text(json.dumps(meta), encoding="utf-8")
     tmp.replace(stem.with_suffix(".npz"))  # the json last: it marks a complete checkpoint
@@ -116,18 +116,29 @@ def write(directory: Path, checkpoint: Checkpoint, comm: MPI.Comm) -> None:
     comm.Barrier()
 
 
-def read(directory: Path, comm: MPI.Comm) -> Checkpoint:
-    """The newest checkpoint of ``directory`` (the arrays on rank 0)."""
-    from pfem_dolfinx.pfem.cell_layout import CELL_FIELDS
+def read(
+    directory: Path, comm: MPI.Comm, layout: tuple[tuple[str, int], ...] | None = None
+) -> Checkpoint:
+    """The newest checkpoint of ``directory`` (the arrays on rank 0).
+
+    Raises:
+        InputError: If ``layout`` is given and the checkpoint's cell layout is another (a
+            checkpoint of another material model, or of a version that stored other columns).
+    """
     from pfem_dolfinx.pfem.particles import ParticleCloud
 
     stem = latest(Path(directory))
     meta = json.loads(stem.with_suffix(".json").read_text(encoding="utf-8"))
-    if [tuple(f) for f in meta.get("cell_layout", [])] != list(CELL_FIELDS):
-        raise InputError(f"--restart: {stem}.json was written with another cell layout")
+    saved = tuple((str(n), int(w)) for n, w in meta.get("cell_layout", []))
+    if layout is not None and saved != tuple(layout):
+        raise InputError(
+            f"--restart: {stem}.json was written with another cell layout "
+            f"({', '.join(n for n, _ in saved)}; this model's: {', '.join(n for n, _ in layout)})"
+        )
     out = Checkpoint(
         t=meta["t"], dt_next=meta["dt_next"], step=meta["step"], history=meta["history"],
         state=meta["state"], problem=meta["problem"], comm_size=meta["comm_size"],
+        cell_layout=saved,
     )  # fmt: skip
     if comm.rank == 0:
         data = np.load(stem.with_suffix(".npz"))

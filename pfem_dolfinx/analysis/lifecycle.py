@@ -62,7 +62,6 @@ from pfem_dolfinx.fe.parallel import (
 )
 from pfem_dolfinx.fe.timing import Timers
 from pfem_dolfinx.materials import MaterialState
-from pfem_dolfinx.pfem.cell_layout import CELL_WIDTH, unpack_state
 from pfem_dolfinx.pfem.mesh_context import MeshContext, MeshFactory, MeshSettings
 from pfem_dolfinx.pfem.state import RunState
 from pfem_dolfinx.pfem.workpiece import boundary_folds, remesh_workpiece
@@ -168,12 +167,13 @@ class PfemAnalysis:
         """The run state of a checkpoint: the mesh rebuilt from its cloud, the cell variables,
         the conducting bodies' temperatures and the problem's own state restored."""
         comm, root = self.comm, self.comm.rank == 0
+        layout = self.new_mesh.layout
 
         def saved_cells(domain: Any) -> MaterialState:
             rows = comm.bcast(saved.cell_rows if root else None, root=0)
             n = domain.topology.index_map(domain.topology.dim).size_local
             idx = np.asarray(domain.topology.original_cell_index[:n], dtype=np.int64)
-            return unpack_state(np.asarray(rows).reshape(-1, CELL_WIDTH)[idx])
+            return layout.unpack(np.asarray(rows).reshape(-1, layout.width)[idx])
 
         mesh = self.new_mesh.from_cloud(comm, saved.cloud, saved.cells, saved_cells, fields=True)
         for name, body in self.problem.bodies.items():
@@ -202,7 +202,7 @@ class PfemAnalysis:
             dt0 *= ERROR_START  # the error control grows it from there
         self.end_time, self.dt_max = end_time, dt_max
         if output.resume is not None:
-            saved = checkpoints.read(output.resume, self.comm)
+            saved = checkpoints.read(output.resume, self.comm, self.new_mesh.layout.fields)
             run = self._restart_state(saved)
             problem.on_new_mesh(run)
             for row in run.history:
@@ -430,7 +430,8 @@ class PfemAnalysis:
         return checkpoints.Checkpoint(
             t=t, dt_next=dt_next, step=step, history=run.history, state=run.scalars(),
             problem=scalars, comm_size=self.comm.size, cloud=run.cloud, cells=run.cells,
-            cell_rows=rows, bodies_T=bodies, problem_arrays=arrays,
+            cell_rows=rows, cell_layout=run.mesh.layout.fields, bodies_T=bodies,
+            problem_arrays=arrays,
         )  # fmt: skip
 
     # --------------------------------------------------------------------------------------

@@ -98,7 +98,6 @@ def gather_mesh(mesh: Any) -> GatheredMesh | None:
         gather_nodal,
         gather_positions,
     )
-    from pfem_dolfinx.pfem.cell_layout import unpack_state
 
     x, cells = gather_positions(mesh.domain), gather_cells(mesh.domain)
     rows = gather_cell_data(mesh.fill_cell_data())
@@ -106,7 +105,9 @@ def gather_mesh(mesh: Any) -> GatheredMesh | None:
     T = gather_nodal(mesh.heat.T_n, mesh.node_map_T) if mesh.heat is not None else None
     if mesh.domain.comm.rank != 0:
         return None
-    return GatheredMesh(x, cells, unpack_state(rows), p, None if T is None else T - ZERO_C_IN_K)
+    return GatheredMesh(
+        x, cells, mesh.layout.unpack(rows), p, None if T is None else T - ZERO_C_IN_K
+    )
 
 
 def plot_fields(
@@ -356,13 +357,14 @@ def plot_residual_stress(
     path: str | Path,
     depth: np.ndarray,
     sigma: dict[str, np.ndarray],
-    rho_i: np.ndarray,
+    structure: tuple[str, np.ndarray] | None,
     eps_p: np.ndarray,
     *,
     title: str = "",
 ) -> None:
     """The residual-stress profile below the machined surface (MPa against depth in µm), and
-    the dislocation density and plastic strain left in the layer."""
+    the plastic strain left in the layer with, when the model has one, an internal variable
+    (``structure``: its label and profile, e.g. the dislocation density)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -376,11 +378,13 @@ def plot_residual_stress(
     top.set_ylabel("residual stress (MPa)")
     top.legend()
     top.grid(alpha=0.3)
-    rho_i = np.asarray(rho_i)
-    (low.semilogy if np.all(rho_i > 0.0) else low.plot)(d, rho_i, color="C3", lw=1.4)
-    low.set_ylabel("ρ_i (1/m²)", color="C3")
     low.grid(alpha=0.3)
-    twin = low.twinx()
+    twin = low
+    if structure is not None:
+        label, values = structure[0], np.asarray(structure[1])
+        (low.semilogy if np.all(values > 0.0) else low.plot)(d, values, color="C3", lw=1.4)
+        low.set_ylabel(label, color="C3")
+        twin = low.twinx()
     twin.plot(d, eps_p, color="C2", lw=1.4)
     twin.set_ylabel("effective plastic strain", color="C2")
     low.set_xlabel("depth below the machined surface (µm)")

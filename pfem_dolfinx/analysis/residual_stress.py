@@ -15,17 +15,24 @@ import dataclasses
 import numpy as np
 
 __all__ = [
-    "PROFILE_COLUMNS",
+    "STRESS_COLUMNS",
     "Profile",
     "cell_stress",
     "depth_profile",
+    "profile_columns",
     "profile_summary",
     "section_resultant",
     "surface_height",
 ]
 
-#: residual_stress.csv columns.
-PROFILE_COLUMNS = ("depth_m", "sigma_xx_Pa", "sigma_yy_Pa", "sigma_xy_Pa", "rho_i_per_m2", "eps_p")
+#: residual_stress.csv's first columns; the material model's internal variables follow (their
+#: ``column`` names: ``rho_i_per_m2``, ``c_v``), then ``eps_p`` (:func:`profile_columns`).
+STRESS_COLUMNS = ("depth_m", "sigma_xx_Pa", "sigma_yy_Pa", "sigma_xy_Pa")
+
+
+def profile_columns(internal_columns: tuple[str, ...] = ()) -> tuple[str, ...]:
+    """The columns of residual_stress.csv for a model with these internal-variable columns."""
+    return (*STRESS_COLUMNS, *internal_columns, "eps_p")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -33,10 +40,11 @@ class Profile:
     """A depth profile: bin-centre depths (m) and the area-weighted means of each column."""
 
     depth: np.ndarray
-    values: np.ndarray  # (bins, columns), the columns of PROFILE_COLUMNS after depth_m
+    values: np.ndarray  # (bins, columns)
+    columns: tuple[str, ...] = ()  # the names of the value columns (after depth_m)
 
     def column(self, name: str) -> np.ndarray:
-        return self.values[:, PROFILE_COLUMNS.index(name) - 1]
+        return self.values[:, self.columns.index(name)]
 
 
 def cell_stress(cells: np.ndarray, tau_dev: np.ndarray, p_nodal: np.ndarray) -> np.ndarray:
@@ -67,8 +75,10 @@ def depth_profile(
     *,
     depth: float,
     bin_width: float,
+    columns: tuple[str, ...] = (),
 ) -> Profile:
-    """Area-weighted means of the cell ``values`` (cells, k) in depth bins below ``surface``.
+    """Area-weighted means of the cell ``values`` (cells, k) in depth bins below ``surface``
+    (``columns``: the names of the k columns, for :meth:`Profile.column`).
 
     A cell belongs to the bin of its centroid's depth ``y_s(x_c) − y_c`` (``y_s`` linear between
     the surface nodes) when its centroid lies over the surface's x range; empty bins are dropped.
@@ -89,7 +99,8 @@ def depth_profile(
         axis=1,
     )
     keep = weight > 0.0
-    return Profile((np.arange(nbins)[keep] + 0.5) * bin_width, sums[keep] / weight[keep, None])
+    return Profile((np.arange(nbins)[keep] + 0.5) * bin_width, sums[keep] / weight[keep, None],
+                   tuple(columns))  # fmt: skip
 
 
 def section_resultant(

@@ -71,11 +71,12 @@ def shared_summary(
         "remeshes": run.counters.remeshes,
         "cutbacks": cutbacks,
         "newton_iterations_mean": float(np.mean([r["newton_iterations"] for r in h])),
-        "max_rho_i_per_m2": peak(state.rho_i),
-        "max_c_v": peak(state.c_v),
-        "max_plastic_strain_rate_per_s": peak(state.eps_p_rate),
-        "tool_work_J": run.ledger.tool_work_J,
     }
+    # the peak of each internal variable of the model (max_rho_i_per_m2, max_c_v)
+    out.update({f"max_{v.column}": peak(state.internal[v.name])
+                for v in mesh.step.model.internal_variables})  # fmt: skip
+    out["max_plastic_strain_rate_per_s"] = peak(state.eps_p_rate)
+    out["tool_work_J"] = run.ledger.tool_work_J
     if mesh.heat is not None:
         out["max_temperature_C"] = run.counters.max_temperature_K - ZERO_C_IN_K
         out["final_max_temperature_C"] = mesh.heat.max_temperature() - ZERO_C_IN_K

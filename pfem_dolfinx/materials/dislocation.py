@@ -48,12 +48,19 @@ import numpy as np
 
 from pfem_dolfinx.materials import layouts as _l
 from pfem_dolfinx.materials import parameters as _p
+from pfem_dolfinx.materials.base import InternalVariable
 from pfem_dolfinx.materials.layouts import DD
 from pfem_dolfinx.materials.layouts import MODULUS_TABLE as _ET
 from pfem_dolfinx.materials.layouts import TEMPERATURE_TABLE as _TT
 from pfem_dolfinx.materials.parameters import NUMBA_FASTMATH as _FM
 from pfem_dolfinx.units import ZERO_C_IN_K
 
+#: The model's internal variables beyond ε̄_p (docs/model.md §3), in the cell layout's order.
+INTERNAL_VARIABLES: tuple[InternalVariable, ...] = (
+    InternalVariable("rho_i", "1/m²", "ρ_i (1/m²)", "rho_i_per_m2",
+                     "immobile dislocation density"),
+    InternalVariable("c_v", "1", "c_v (vacancy concentration)", "c_v", "vacancy site fraction"),
+)  # fmt: skip
 #: Number of rows of the packed temperature table (:data:`~.layouts.TEMPERATURE_TABLE`).
 TABLE_ROWS = len(_TT)
 #: Default tolerance of the sub-step rule (relative local error per unit plastic strain).

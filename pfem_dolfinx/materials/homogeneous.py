@@ -45,8 +45,8 @@ def homogeneous_compression(
 
     Returns:
         Arrays over the history (index 0 = initial state): ``force_per_depth`` (N/m, positive in
-        compression, for the full width b₀h₀/h), ``eps_p``, ``rho_i``, ``sigma_y``, ``stress``
-        (|σ_yy|, Pa).
+        compression, for the full width b₀h₀/h), ``eps_p``, ``sigma_y``, ``stress`` (|σ_yy|,
+        Pa) and each internal variable of the model by its name (``rho_i``, ``c_v``).
     """
     # the isothermal point is the adiabatic one without heating
     return homogeneous_compression_adiabatic(
@@ -88,7 +88,8 @@ def homogeneous_compression_adiabatic(
     T = float(T0_K)
     state = model.initial_state((1,), T)
     out = {k: [0.0] for k in ("force_per_depth", "stress", "eps_p", "plastic_work")}
-    out["rho_i"] = [float(state.rho_i[0])]
+    names = [v.name for v in model.internal_variables]
+    out.update({k: [float(state.internal[k][0])] for k in names})
     out["sigma_y"] = [float(state.sigma_y[0])]
     out["T_K"] = [T]
     for n in range(1, h.size):
@@ -98,15 +99,15 @@ def homogeneous_compression_adiabatic(
         new, _ = model.update(f, state, dt, T, T, structure=False, tangent=False)
         power = float(new.plastic_power[0])
         T_new = T + beta * power * dt / rho_c
-        if getattr(model, "has_structure", False):
-            new = model.update_structure(new, state, dt, T_new, T)
+        new = model.update_structure(new, state, dt, T_new, T)
         state, T = new, T_new
         s = state.tau_dev[0]
         stress = abs(s[1] - s[0])
         out["stress"].append(stress)
         out["force_per_depth"].append(stress * width0 * h[0] / h[n])
         out["eps_p"].append(float(state.eps_p[0]))
-        out["rho_i"].append(float(state.rho_i[0]))
+        for k in names:
+            out[k].append(float(state.internal[k][0]))
         out["sigma_y"].append(float(state.sigma_y[0]))
         out["T_K"].append(T)
         out["plastic_work"].append(out["plastic_work"][-1] + power * dt)

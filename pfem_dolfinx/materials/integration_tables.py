@@ -163,9 +163,7 @@ def tangent_newton_errors(modulus: str = MODULUS_LAWS[0]) -> list[float]:
     model = dislocation_model(modulus)
     t_k, dt = 973.15, 1e-5
     st = model.initial_state((1,), t_k)
-    state = st.__class__(
-        st.tau_dev, st.eps_p + 0.2, st.rho_i, st.c_v, st.eps_p_rate, st.plastic_power, st.sigma_y
-    )
+    state = st.replace(eps_p=st.eps_p + 0.2)
     idx = [0, 1, 3]
 
     def evaluate(ev: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

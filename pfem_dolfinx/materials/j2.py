@@ -50,7 +50,7 @@ from pfem_dolfinx.materials import dislocation as _dd
 from pfem_dolfinx.materials import johnson_cook as _jc
 from pfem_dolfinx.materials import layouts as _l
 from pfem_dolfinx.materials import parameters as _p
-from pfem_dolfinx.materials.base import MaterialState
+from pfem_dolfinx.materials.base import InternalVariable, MaterialState
 from pfem_dolfinx.materials.j2_kernels import (
     DISLOCATION_DENSITY,
     JOHNSON_COOK,
@@ -184,6 +184,12 @@ class J2Material:
         """True if ρ_i and c_v evolve (dislocation-density model)."""
         return self._id == DISLOCATION_DENSITY
 
+    @property
+    def internal_variables(self) -> tuple[InternalVariable, ...]:
+        """The internal variables beyond ε̄_p: (ρ_i, c_v) of the dislocation-density model
+        (:data:`~pfem_dolfinx.materials.dislocation.INTERNAL_VARIABLES`), none otherwise."""
+        return _dd.INTERNAL_VARIABLES if self.has_structure else ()
+
     def equilibrium_vacancy_fraction(self, T_K: float | np.ndarray) -> np.ndarray:
         """c_v^eq(T) = c_v0 exp(−Q_vf/(k_B T)) (0 for models without structure)."""
         t = np.maximum(np.asarray(T_K, dtype=np.float64), 1.0)
@@ -205,10 +211,14 @@ class J2Material:
         shape = (shape,) if isinstance(shape, int) else tuple(shape)
         t0 = np.broadcast_to(np.asarray(T0_K, dtype=np.float64), shape)
         zeros = np.zeros(shape)
-        rho = np.full(shape, self._prm[DD.rho_i0] if self.has_structure else 0.0)
-        c_v = np.array(np.broadcast_to(self.equilibrium_vacancy_fraction(t0), shape))
-        sy = self.flow_stress(zeros, zeros, t0, rho if self.has_structure else None)
-        return MaterialState(np.zeros((*shape, 4)), zeros, rho, c_v, zeros.copy(), zeros.copy(), sy)
+        internal = {}
+        if self.has_structure:
+            internal["rho_i"] = np.full(shape, self._prm[DD.rho_i0])
+            internal["c_v"] = np.array(
+                np.broadcast_to(self.equilibrium_vacancy_fraction(t0), shape))  # fmt: skip
+        sy = self.flow_stress(zeros, zeros, t0, internal.get("rho_i"))
+        return MaterialState(np.zeros((*shape, 4)), zeros, zeros.copy(), zeros.copy(), sy,
+                             internal=internal)  # fmt: skip
 
     def update(
         self,
@@ -261,6 +271,9 @@ class J2Material:
         pn = np.zeros(n) if p_n is None else _flat(p_n, n, shape, "p_n")
         s_n = np.ascontiguousarray(state_n.tau_dev, dtype=np.float64).reshape(n, 4)
         out = [np.empty((n, 4))] + [np.empty(n) for _ in range(6)]
+        # a model without structure variables: ρ_i = c_v = 0 (its kernels do not read them)
+        rho_n, c_v_n = ((state_n.rho_i, state_n.c_v) if self.has_structure
+                        else np.broadcast_arrays(0.0, 0.0, state_n.eps_p)[:2])  # fmt: skip
         tan = np.empty((n, 4, 4)) if tangent else np.empty((1, 4, 4))
         subs = np.zeros(n, dtype=np.int64)
         bad = self._update(
@@ -273,7 +286,7 @@ class J2Material:
             pn,
             *(
                 np.ascontiguousarray(a, dtype=np.float64).reshape(n)
-                for a in (state_n.eps_p, state_n.rho_i, state_n.c_v, state_n.eps_p_rate)
+                for a in (state_n.eps_p, rho_n, c_v_n, state_n.eps_p_rate)
             ),
             h,
             t_k,
@@ -287,7 +300,9 @@ class J2Material:
         self.last_substeps = subs.reshape(shape)
         if bad:
             raise ValueError(f"det f_inc <= 0 (or f_zz <= 0) at {bad} point(s)")
-        new = MaterialState(*out).reshape(shape)
+        tau, eps, rho, c_v, rate, power, sy = out
+        internal = {"rho_i": rho, "c_v": c_v} if self.has_structure else {}
+        new = MaterialState(tau, eps, rate, power, sy, internal=internal).reshape(shape)
         return new, (tan.reshape(*shape, 4, 4) if tangent else None)
 
     def evolve_structure(
@@ -376,17 +391,11 @@ class J2Material:
         T_n_K: float | np.ndarray | None = None,
     ) -> MaterialState:
         """``state`` with (ρ_i, c_v) recomputed from ``state_n`` and Δε̄_p = ε̄_p − ε̄_p,n at T_K."""
+        if not self.has_structure:
+            return state
         d_eps = np.maximum(state.eps_p - state_n.eps_p, 0.0)
         rho, c_v = self.evolve_structure(state_n.rho_i, state_n.c_v, d_eps, dt, T_K, T_n_K)
-        return MaterialState(
-            state.tau_dev,
-            state.eps_p,
-            rho,
-            c_v,
-            state.eps_p_rate,
-            state.plastic_power,
-            state.sigma_y,
-        )
+        return state.replace(rho_i=rho, c_v=c_v)
 
     def flow_stress(
         self,

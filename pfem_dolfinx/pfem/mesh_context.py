@@ -26,7 +26,7 @@ from pfem_dolfinx import materials
 from pfem_dolfinx.fe.parallel import NodeMap, build_mesh, node_dofs, scatter_nodal
 from pfem_dolfinx.fe.timing import Timers
 from pfem_dolfinx.materials import MaterialState
-from pfem_dolfinx.pfem.cell_layout import CELL_OUTPUT, CELL_WIDTH, pack_state, unpack_state
+from pfem_dolfinx.pfem.cell_layout import CellLayout
 from pfem_dolfinx.physics.heat import HeatForms, HeatStep
 from pfem_dolfinx.physics.mechanics import MechanicsForms, MechanicsStep
 from pfem_dolfinx.units import TAYLOR_QUINNEY
@@ -180,9 +180,10 @@ class MeshContext:
         self.tributary = fem.Function(V)  # component 0 holds the lengths (V's own ghosts)
         self.node_map_v = NodeMap.from_space(V)
         self.probe_forms = [self.step.probe_force(w) for w in self.probe]
-        self.cell_data = fem.Function(fem.functionspace(domain, ("DG", 0, (CELL_WIDTH,))))
+        self.layout = CellLayout.of(model)
+        self.cell_data = fem.Function(fem.functionspace(domain, ("DG", 0, (self.layout.width,))))
         dg0 = fem.functionspace(domain, ("DG", 0))
-        self.cells_out = [fem.Function(dg0, name=name) for name in CELL_OUTPUT]
+        self.cells_out = [fem.Function(dg0, name=name) for name in self.layout.output]
         self.heat: HeatStep | None = None
         self.source: fem.Function | None = None
         self.heat_in: fem.Function | None = None
@@ -389,7 +390,7 @@ class MeshContext:
         """Converged fields for the field series: p and T (nodal), cell variables (DG0)."""
         dofs = self.cells_out[0].function_space.dofmap.list[: self.step.n_cells, 0]
         state = self.step.state_n
-        for f, name in zip(self.cells_out, CELL_OUTPUT, strict=True):
+        for f, name in zip(self.cells_out, self.layout.output, strict=True):
             f.x.array[dofs] = getattr(state, name)
         out = [self.step.p_n] + ([self.heat.T_n] if self.heat is not None else [])
         return out + self.cells_out
@@ -403,7 +404,8 @@ class MeshContext:
     def fill_cell_data(self) -> fem.Function:
         """The converged cell variables in the DG0 block function (for transfer and output)."""
         dofs = self.cell_data.function_space.dofmap.list[: self.step.n_cells, 0]
-        self.cell_data.x.array.reshape(-1, CELL_WIDTH)[dofs] = pack_state(self.step.state_n)
+        self.cell_data.x.array.reshape(-1, self.layout.width)[dofs] = self.layout.pack(
+            self.step.state_n)  # fmt: skip
         return self.cell_data
 
     def cell_areas(self) -> np.ndarray:
@@ -418,7 +420,7 @@ class MeshContext:
     def cell_state(self) -> MaterialState:
         """The cell variables held by the DG0 block function, as a state of this mesh's cells."""
         dofs = self.cell_data.function_space.dofmap.list[: self.step.n_cells, 0]
-        return unpack_state(self.cell_data.x.array.reshape(-1, CELL_WIDTH)[dofs])
+        return self.layout.unpack(self.cell_data.x.array.reshape(-1, self.layout.width)[dofs])
 
 
 @dataclasses.dataclass(frozen=True)
@@ -440,6 +442,11 @@ class MeshFactory:
     forms: MechanicsForms
     heat_forms: HeatForms | None
     timers: Timers | None = None
+
+    @property
+    def layout(self) -> CellLayout:
+        """The cell-variable layout of the model's states (the DG0 block of every mesh)."""
+        return CellLayout.of(self.model)
 
     def __call__(
         self,

@@ -29,7 +29,6 @@ from dolfinx import mesh as dmesh
 from pfem_dolfinx.fe.parallel import build_mesh, gather_cell_data, gather_nodal, gather_positions
 from pfem_dolfinx.fe.timing import Timers
 from pfem_dolfinx.materials import MaterialState
-from pfem_dolfinx.pfem.cell_layout import CELL_COLUMN, CELL_WIDTH, unpack_state
 from pfem_dolfinx.pfem.geometry import boundary_edges, segment_crossings, signed_areas
 from pfem_dolfinx.pfem.mesh_context import MeshContext
 from pfem_dolfinx.pfem.particles import ParticleCloud
@@ -242,6 +241,7 @@ def remesh_workpiece(
     T = gather_nodal(old.heat.T_n, old.node_map_T) if old.heat is not None else None
     has_v = old.velocity is not None
     v = gather_nodal(old.du, old.node_map_v) if has_v else None  # holds the velocity
+    layout = old.layout
     cell_data = old.fill_cell_data()
     rows = gather_cell_data(cell_data)
     H_old = old.stored_heat() if old.heat is not None else 0.0
@@ -264,7 +264,7 @@ def remesh_workpiece(
                 cloud,
                 run.cells,
                 params=params,
-                indicator=rows[:, CELL_COLUMN["plastic_power"]],
+                indicator=rows[:, layout.column["plastic_power"]],
                 base_size=base,
                 insert_ok=insert_ok,
                 split_at=split_at,
@@ -277,11 +277,11 @@ def remesh_workpiece(
         run.counters.area_change_rel += result.stats.area_change_rel
         stats = result.stats
     domain = build_mesh(comm, run.cloud.x if root else None, run.cells)
-    new_data = fem.Function(fem.functionspace(domain, ("DG", 0, (CELL_WIDTH,))))
+    new_data = fem.Function(fem.functionspace(domain, ("DG", 0, (layout.width,))))
     tstats = transfer_cell_data(cell_data, new_data, parent=parent)
     n_cells = domain.topology.index_map(domain.topology.dim).size_local
     dofs = new_data.function_space.dofmap.list[:n_cells, 0]
-    state = unpack_state(new_data.x.array.reshape(-1, CELL_WIDTH)[dofs])
+    state = layout.unpack(new_data.x.array.reshape(-1, layout.width)[dofs])
     new_cloud = run.cloud if root else None
     old_heat = old.heat is not None
     run.mesh = None

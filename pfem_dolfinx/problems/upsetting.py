@@ -252,7 +252,8 @@ class Upsetting(PfemProblem):
         return out
 
     def write_files(self, run: Any, output: Any, steady: Any, *, pictures: bool) -> None:
-        """fields.png of the final state: ε̄_p and ρ_i per cell, p per node (and T)."""
+        """fields.png of the final state: ε̄_p and the model's first internal variable (ρ_i) per
+        cell, p per node (and T)."""
         if not pictures:
             return
         g = plots.gather_mesh(run.mesh)
@@ -260,7 +261,10 @@ class Upsetting(PfemProblem):
             return
         panels = [
             ("effective plastic strain", g.x, g.cells, g.state.eps_p),
-            ("ρ_i (1/m²)", g.x, g.cells, g.state.rho_i),
+            *(
+                (v.label, g.x, g.cells, g.state.internal[v.name])
+                for v in run.mesh.step.model.internal_variables[:1]
+            ),
             ("pressure p (Pa, + tension)", g.x, g.cells, g.p),
         ]
         if g.T_C is not None:

@@ -73,6 +73,7 @@ class CoolDown(Component):
 
         setup, cut = self.setup, self.scene.cut
         g = plots.gather_mesh(run.mesh)  # collective
+        internal = run.mesh.step.model.internal_variables
         out: dict[str, Any] = {}
         if self.comm.rank == 0:
             # the stretch: cut.steady_window_m of surface, 2 f + r_β behind the
@@ -94,12 +95,14 @@ class CoolDown(Component):
                 <= cut.steady_tolerance * abs(steady.Fc_mean)
             )  # fmt: skip
             sigma = rs.cell_stress(g.cells, g.state.tau_dev, g.p)
-            values = np.column_stack([sigma[:, 0], sigma[:, 1], sigma[:, 3], g.state.rho_i,
+            columns = rs.profile_columns(tuple(v.column for v in internal))
+            values = np.column_stack([sigma[:, 0], sigma[:, 1], sigma[:, 3],
+                                      *(g.state.internal[v.name] for v in internal),
                                       g.state.eps_p])  # fmt: skip
             band = (0.5 * setup.height, setup.height - 0.5 * setup.feed)
             surface = rs.surface_height(g.x, run.cloud.boundary_index(), (x_a, x_b), band)
             profile = rs.depth_profile(g.x, g.cells, values, surface, depth=cut.residual_depth_m,
-                                       bin_width=setup.tip)  # fmt: skip
+                                       bin_width=setup.tip, columns=columns[1:])  # fmt: skip
             out.update(rs.profile_summary(profile))
             # the transverse (out-of-plane) stress of plane strain at the surface: what an X-ray
             # measurement across the cutting direction reads
@@ -109,23 +112,26 @@ class CoolDown(Component):
             force, scale = rs.section_resultant(g.x, g.cells, sigma, 0.5 * (x_a + x_b))
             out["residual_section_force_rel"] = abs(force) / scale if scale > 0 else None
             if profile.depth.size:
-                self._write_profile(output.directory, profile, x_a, x_b)
+                self._write_profile(output.directory, profile, x_a, x_b, internal)
         return self.comm.bcast(out, root=0)
 
-    def _write_profile(self, directory: Any, profile: Any, x_a: float, x_b: float) -> None:
-        """residual_stress.csv and, with output.png, residual_stress.png (rank 0)."""
-        from pfem_dolfinx.analysis import residual_stress as rs
+    def _write_profile(self, directory: Any, profile: Any, x_a: float, x_b: float,
+                       internal: tuple = ()) -> None:  # fmt: skip
+        """residual_stress.csv and, with output.png, residual_stress.png (rank 0; the picture
+        draws the first of the model's ``internal`` variables beside ε̄_p)."""
 
         np.savetxt(directory / "residual_stress.csv",
                    np.column_stack([profile.depth, profile.values]), delimiter=",",
-                   header=",".join(rs.PROFILE_COLUMNS), comments="", fmt="%.9g")  # fmt: skip
+                   header=",".join(("depth_m", *profile.columns)), comments="",
+                   fmt="%.9g")  # fmt: skip
         if self.scene.output.png:
             plots.plot_residual_stress(
                 directory / "residual_stress.png", profile.depth,
                 {"σ_xx (cutting direction)": profile.column("sigma_xx_Pa"),
                  "σ_yy (normal)": profile.column("sigma_yy_Pa"),
                  "σ_xy": profile.column("sigma_xy_Pa")},
-                profile.column("rho_i_per_m2"), profile.column("eps_p"),
+                ((internal[0].label, profile.column(internal[0].column)) if internal
+                 else None), profile.column("eps_p"),
                 title=f"{self.scene.case.description or self.scene.case.name}"
                       f"\nresidual stresses over x = {1e3 * x_a:.2f}–{1e3 * x_b:.2f} mm",
             )  # fmt: skip

@@ -59,7 +59,8 @@ class CutOutputs(Component):
         }
 
     def write_files(self, run: Any, output: Any, steady: Any, *, pictures: bool) -> None:
-        """fields.png (T, ε̇_p, ρ_i, c_v with the chip outline and the tool) and forces.png
+        """fields.png (T, ε̇_p and the model's internal variables, ρ_i and c_v, with the chip
+        outline and the tool) and forces.png
         (the histories, the window, the segments and the trends)."""
         if not pictures:
             return
@@ -68,10 +69,8 @@ class CutOutputs(Component):
         g = plots.gather_mesh(run.mesh)
         if g is None:
             return
-        panels = [
-            ("effective plastic strain rate (1/s)", g.state.eps_p_rate),
-            ("ρ_i (1/m²)", g.state.rho_i),
-            ("c_v (vacancy concentration)", g.state.c_v),
+        panels = [("effective plastic strain rate (1/s)", g.state.eps_p_rate)] + [
+            (v.label, g.state.internal[v.name]) for v in run.mesh.step.model.internal_variables
         ]
         if g.T_C is not None:
             panels.insert(0, ("temperature (°C)", g.T_C))

@@ -60,7 +60,8 @@ def test_curve_equals_library_update(tmp_path, model, rate, t_c, strain, steps):
     t_k = t_c + 273.15
     d_eps = strain / steps
     st = m.initial_state((1,), t_k)
-    rho, c = [st.rho_i[0]], [st.c_v[0]]
+    # a model without structure variables: the driver's columns are ρ_i = c_v = 0
+    rho, c = ([st.rho_i[0]], [st.c_v[0]]) if m.has_structure else ([0.0], [0.0])
     for _ in range(steps):
         r, cv = m.evolve_structure(rho[-1], c[-1], d_eps, d_eps / rate, t_k, t_k)
         rho.append(float(r))

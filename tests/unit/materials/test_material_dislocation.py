@@ -398,15 +398,7 @@ def test_stress_update_hard_inputs():
         warnings.simplefilter("error")
         state = model.initial_state((n,), tk)
         for rho0 in (1e9, 1e17):
-            st = materials.MaterialState(
-                state.tau_dev,
-                state.eps_p,
-                np.full(n, rho0),
-                state.c_v,
-                state.eps_p_rate,
-                state.plastic_power,
-                state.sigma_y,
-            )
+            st = state.replace(rho_i=np.full(n, rho0))
             new, tan = model.update(f, st, dt, tk)
             again, _ = model.update(f, new, dt, tk)  # from a flowing state with a prior rate
             for s in (new, again):
@@ -528,7 +520,9 @@ def test_constant_modulus_reproduces_the_stress_updates_before_the_modulus_law(n
         st = mod.initial_state((n,), t_k)
         for _ in range(2):
             st, tan = mod.update(f, st, dt, t_k)
-        results[law] = np.column_stack([st.tau_dev, st.eps_p, st.rho_i, st.c_v, tan.reshape(n, 16)])
+        # the reference holds ρ_i = c_v = 0 for a model without them (it has none since)
+        rho, c_v = (st.internal.get(k, np.zeros(n)) for k in ("rho_i", "c_v"))
+        results[law] = np.column_stack([st.tau_dev, st.eps_p, rho, c_v, tan.reshape(n, 16)])
     scale = np.max(np.abs(ref), axis=0)
     np.testing.assert_allclose(results["constant"], ref, rtol=1e-12, atol=1e-12 * scale.max())
     assert np.max(np.abs(results[LAWS[0]][:, :4] - ref[:, :4])) > 1e-3 * scale[:4].max()

@@ -45,15 +45,7 @@ def _rotation(theta: float) -> np.ndarray:
 def _state(model, n: int, t_k: float, s_n: np.ndarray | None = None, eps_p: float = 0.0):
     st = model.initial_state((n,), t_k)
     tau = np.zeros((n, 4)) if s_n is None else np.broadcast_to(s_n, (n, 4))
-    return materials.MaterialState(
-        np.array(tau),
-        st.eps_p + eps_p,
-        st.rho_i,
-        st.c_v,
-        st.eps_p_rate,
-        st.plastic_power,
-        st.sigma_y,
-    )
+    return st.replace(tau_dev=np.array(tau), eps_p=st.eps_p + eps_p)
 
 
 @pytest.mark.parametrize("name", ["linear-hardening", "johnson-cook", "dislocation-density"])
@@ -256,7 +248,8 @@ def test_threads_do_not_change_the_update(name):
     finally:
         materials.set_threads(before)
     (a, Da), (b, Db) = out
-    for field in ("tau_dev", "eps_p", "rho_i", "c_v", "eps_p_rate"):
+    assert a.internal.keys() == b.internal.keys()
+    for field in ("tau_dev", "eps_p", "eps_p_rate", *a.internal):
         np.testing.assert_array_equal(getattr(a, field), getattr(b, field), err_msg=field)
     np.testing.assert_array_equal(Da, Db)
     assert np.count_nonzero(a.eps_p) > n // 10  # plastic points among them, not only elastic
