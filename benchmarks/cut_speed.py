@@ -1,7 +1,7 @@
 """The speed of the working tree against an older version of the code, on the same cuts.
 
     .venv/bin/python benchmarks/cut_speed.py --against REV [--cuts window demo] [--repeats N]
-        [--travel 0.093e-3] [--serial] [--keep] [--no-warm-up] [--write-docs]
+        [--travel 0.093e-3] [--serial] [--keep] [--no-warm-up] [--set KEY=VALUE] [--write-docs]
 
 Runs the same cut with the working tree's code ("new") and with the code of the git revision
 REV ("old", checked out as a git worktree with a venv of its own, made by its
@@ -20,6 +20,10 @@ The cuts (both read REV's scene files, so that both versions get the same input)
   not the other way) and kept in ``results/cut_speed/<commit>/test2_step150/``; every run
   restarts from a fresh copy of it (``pfem run scene.toml --restart --set cut.length_m=...``).
 - ``demo``: the whole demo (``cases/cutting_demo.toml``, 1 mm) from scratch, without fields.
+
+``--set KEY=VALUE`` (repeatable) is a scene override of the new version's runs only: an option
+under test against the old code's default (on the window only the keys a restart may change, the
+``[time]`` and ``[output]`` ones).
 
 Prints for each version, per cut: the wall time per mm of travel (summary.json's
 ``wall_time_s``: the run itself, the start-up of the process left out; the process's own wall
@@ -246,8 +250,10 @@ def describe(cut: dict, mode: str, repeats: int) -> str:
 def docs_markdown(report: dict) -> str:
     """The table of docs/parallel.md: each cut's table with the line that says what ran."""
     parts = []
+    settings = report["new"].get("settings") or []
+    new_label = report["new"]["version"] + (f" with {', '.join(settings)}" if settings else "")
     for cut in report["cuts"].values():
-        parts.append(markdown(cut, report["against"]["version"], report["new"]["version"]))
+        parts.append(markdown(cut, report["against"]["version"], new_label))
         parts.append(describe(cut, report["mode"], report["repeats"]) + "\n")
     return "\n".join(parts)
 
@@ -538,6 +544,12 @@ def demo_args(version_root: Path, out: Path, length_m: float | None = None) -> l
     return args + (["--set", f"cut.length_m={length_m!r}"] if length_m is not None else [])
 
 
+def new_settings(name: str, plan: dict) -> list[str]:
+    """The ``--set`` overrides of the new version's runs (an option under test); none for the
+    old version's."""
+    return [w for o in plan.get("settings", []) for w in ("--set", o)] if name == "new" else []
+
+
 def measure(cut: str, versions: dict[str, Version], plan: dict) -> dict:
     """Every repeat of one cut, the medians and ratios."""
     runs: dict[str, list[dict]] = {"old": [], "new": []}
@@ -553,7 +565,7 @@ def measure(cut: str, versions: dict[str, Version], plan: dict) -> dict:
                 args = window_args(plan["cache"], out, plan["window_length_m"])
             else:
                 args = demo_args(versions["old"].root, out)
-            jobs.append(Job(v, args, out, core[name]))
+            jobs.append(Job(v, args + new_settings(name, plan), out, core[name]))
         print(
             f"{cut}, repeat {r + 1} of {plan['repeats']}: "
             + ", ".join(f"{j.version.name} on core {j.core}" for j in jobs),
@@ -590,7 +602,7 @@ def warm_up(cut: str, versions: dict[str, Version], plan: dict) -> None:
             args = window_args(plan["cache"], out, plan["warm_length_m"])
         else:
             args = demo_args(versions["old"].root, out, WARM_DEMO_M)
-        jobs.append(Job(versions[name], args, out, core))
+        jobs.append(Job(versions[name], args + new_settings(name, plan), out, core))
     print(f"warm-up: {cut} over a few steps, each version (untimed)", flush=True)
     run_jobs(jobs, plan["serial"])
     for job in jobs:
@@ -623,6 +635,14 @@ def parse(argv: list[str] | None) -> argparse.Namespace:
         help=f"tool travel of the window in m (default {WINDOW_TRAVEL_M:g})",
     )
     p.add_argument("--serial", action="store_true", help="one version after the other")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="a scene override of the new version's runs only (an option under test; on the "
+        "window only [time] and [output] keys, which a restart may change)",
+    )
     p.add_argument("--keep", action="store_true", help="keep REV's worktree and its venv")
     p.add_argument(
         "--no-warm-up",
@@ -685,6 +705,7 @@ def main(argv: list[str] | None = None) -> int:
             "root": str(ROOT),
             "version": new.label,
             "commit": _git("rev-parse", "HEAD").stdout.strip(),
+            "settings": list(args.set),
         },
         "mode": mode,
         "repeats": args.repeats,
@@ -693,7 +714,9 @@ def main(argv: list[str] | None = None) -> int:
     }
     print(
         f"old: {args.against} = {commit[:12]} ({report['against']['version']}); new: the "
-        f"working tree {ROOT} ({new.label}); {mode}",
+        f"working tree {ROOT} ({new.label})"
+        + (f" with {' '.join(args.set)}" if args.set else "")
+        + f"; {mode}",
         flush=True,
     )
     path = None
@@ -702,7 +725,8 @@ def main(argv: list[str] | None = None) -> int:
         path = worktree(commit)
         old = Version("old", path, path / ".venv" / "bin" / "pfem", report["against"]["version"])
         versions = {"old": old, "new": new}
-        plan = {"dir": out_dir, "repeats": args.repeats, "serial": serial, "cores": pins}
+        plan = {"dir": out_dir, "repeats": args.repeats, "serial": serial, "cores": pins,
+                "settings": args.set}  # fmt: skip
         if "window" in args.cuts:
             info = checkpoint(old, commit, pins[0] if pins else None)
             cache = RESULTS / commit[:12] / f"test2_step{WINDOW_STEP}"

@@ -158,17 +158,19 @@ def checkpoint_rows(scene: config.Scene, out: Path) -> int:
         raise InputError(f"--restart: expected a checkpoint in {out}/ (checkpoint_<step>.json)")
     path = stem.with_suffix(".json")
     saved = out / "scene.toml"
-    if saved.is_file():  # the same scene; the length of cut may grow (extend a run), and
-        import dataclasses  # what is written may change (the [output] keys)
+    if saved.is_file():  # the same scene; the length of cut may grow (extend a run), what is
+        import dataclasses  # written may change (the [output] keys), and the time-step controls
 
         def physics(s: config.Scene) -> config.Scene:  # the component's columns stay
             out = dataclasses.replace(scene.output, component=s.output.component)
-            return dataclasses.replace(s, cut=dataclasses.replace(s.cut, length_m=0.0), output=out)
+            return dataclasses.replace(s, cut=dataclasses.replace(s.cut, length_m=0.0), output=out,
+                                       time=scene.time)  # fmt: skip
 
         if physics(config.load(saved)) != physics(scene):
             raise InputError(
                 f"--restart: expected the scene of the checkpointed run ({saved}; only "
-                f"cut.length_m and the [output] keys but output.component may change)"
+                f"cut.length_m, the [time] keys and the [output] keys but output.component may "
+                f"change)"
             )
     return int(json.loads(path.read_text(encoding="utf-8"))["step"])
 

@@ -51,7 +51,7 @@ from pfem_dolfinx.analysis.interrupt import Interrupt
 from pfem_dolfinx.analysis.output import RunOutput
 from pfem_dolfinx.analysis.problem import Component, PfemProblem, RemeshPlan, StepSolve
 from pfem_dolfinx.analysis.progress import Progress
-from pfem_dolfinx.analysis.stepping import StepResult, error_limited_step, march
+from pfem_dolfinx.analysis.stepping import StepResult, error_limited_step, march, motion_ratio
 from pfem_dolfinx.analysis.summary import shared_summary
 from pfem_dolfinx.errors import RunFailed, StepFailed
 from pfem_dolfinx.fe.parallel import (
@@ -394,17 +394,14 @@ class PfemAnalysis:
 
     def _motion_limit(self, mesh: MeshContext, dt: float) -> float:
         """Largest next Δt: each cell's nodes move at most ``time.motion_fraction`` of its mean
-        edge (its local spacing) at this step's velocity."""
+        edge (its local spacing) at this step's velocity — their whole displacement
+        (``time.motion_limit = "absolute"``) or their displacement relative to its mean
+        (``"relative"``)."""
         du = mesh.step.displacement_increment()[:, :2]
         nodes = mesh.domain.geometry.dofmaps[0][: mesh.step.n_cells]
-        speed = np.linalg.norm(du[nodes], axis=2).max(axis=1) / dt
         X = mesh.domain.geometry.x[nodes][:, :, :2]
-        h = (
-            np.linalg.norm(X[:, 1] - X[:, 0], axis=1)
-            + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
-            + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)
-        ) / 3.0
-        ratio = self.comm.allreduce(float(np.max(speed / h, initial=0.0)), op=MPI.MAX)
+        relative = self.scene.time.motion_limit == "relative"
+        ratio = self.comm.allreduce(motion_ratio(du[nodes], X, dt, relative=relative), op=MPI.MAX)
         limit = self.scene.time.motion_fraction / ratio if ratio > 0 else math.inf
         return min(self.dt_max, limit)
 

@@ -27,6 +27,8 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import numpy as np
+
 from pfem_dolfinx.errors import RunFailed, StepFailed
 from pfem_dolfinx.fe.snes import ConvergenceError
 
@@ -45,6 +47,26 @@ def error_limited_step(dt: float, error: float, tolerance: float) -> float:
     if error <= 0.0:
         return math.inf
     return dt * max(ERROR_SHRINK, ERROR_SAFETY * tolerance / error)
+
+
+def motion_ratio(du: np.ndarray, X: np.ndarray, dt: float, *, relative: bool = False) -> float:
+    """max over cells of (motion of its nodes per unit time) / (its mean edge), the rate the
+    motion limit of docs/model.md §5.7 divides ``time.motion_fraction`` by: the next Δt is
+    ``fraction / ratio``.
+
+    Args:
+        du: The nodes' displacement over the step, per cell, shape (cells, 3, 2).
+        X: The nodes' positions, per cell, shape (cells, 3, 2).
+        dt: The step (s).
+        relative: Measure each node's displacement relative to the mean of its cell's (the
+            motion that distorts or turns the cell; ``time.motion_limit = "relative"``) instead
+            of the whole displacement (``"absolute"``).
+    """
+    d = du - du.mean(axis=1, keepdims=True) if relative else du
+    speed = np.linalg.norm(d, axis=2).max(axis=1) / dt
+    h = (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
+         + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
+    return float(np.max(speed / h, initial=0.0))
 
 
 @dataclass(frozen=True)

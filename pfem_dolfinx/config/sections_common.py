@@ -184,6 +184,18 @@ class TimeSection:
         le=1.0,
         kinds=("upsetting", "cutting"),
     )
+    motion_limit: str = _f(
+        "absolute",
+        "What time.motion_fraction limits in each cell: 'absolute', the largest displacement of "
+        "its nodes over a step (every particle moves at most that fraction of its local "
+        "spacing); 'relative', the displacement of its nodes relative to their mean, the "
+        "motion that distorts or turns it (a cell carried along with the chip is not limited), "
+        "so that Δt follows the tool's motion fraction where the chip flows without distorting "
+        "its cells (docs/model.md §5.7).",
+        source="docs/parallel.md (what each costs and changes)",
+        choices=("absolute", "relative"),
+        kinds=("upsetting", "cutting"),
+    )
     error_tolerance: float = _f(
         0.0,
         "Δt by the local time error: the relative change of the flow stress over a step "

@@ -76,5 +76,8 @@ def test_a_restart_keeps_the_component(plugin_cut):
     assert checkpoint_rows(scene, out) == rows.size
     changed = config.load(DEMO, [*QUIET, *PLUGINS, "output.fields_every=5"])
     assert checkpoint_rows(changed, out) == rows.size
+    # the time-step controls may change on a restart too
+    stepped = config.load(DEMO, [*QUIET, *PLUGINS, 'time.motion_limit="relative"'])
+    assert checkpoint_rows(stepped, out) == rows.size
     with pytest.raises(InputError, match="but output.component may change"):
         checkpoint_rows(config.load(DEMO, [*QUIET, f"case.problem='{PROBLEM}'"]), out)

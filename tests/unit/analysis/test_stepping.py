@@ -195,3 +195,55 @@ def test_a_kept_log_record_of_a_failed_attempt_does_not_keep_its_objects_alive()
     assert m.restores >= 2 and len(records) == m.restores  # every cut-back logged and kept
     assert not any(isinstance(a, BaseException) for r in records for a in (r.args or ()))
     assert all(ref() is None for ref in alive)
+
+
+# --- the motion limit (docs/model.md §5.7) ---------------------------------------------------
+def _cells(n: int = 30, seed: int = 4):
+    """Random non-degenerate triangles of 1–10 µm."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    c = rng.uniform(0.0, 1e-3, (n, 1, 2))
+    r = rng.uniform(1e-6, 1e-5, (n, 1, 1))
+    ang = rng.uniform(0, 2 * np.pi, (n, 1)) + np.array([0.0, 2.1, 4.2])[None, :]
+    return c + r * np.stack([np.cos(ang), np.sin(ang)], axis=2)
+
+
+def _mean_edge(X):
+    import numpy as np
+
+    return sum(np.linalg.norm(X[:, (k + 1) % 3] - X[:, k], axis=1) for k in range(3)) / 3.0
+
+
+def test_a_rigid_translation_limits_only_the_absolute_motion():
+    """Cells carried along without distortion: the absolute ratio is |v| / h of the smallest cell,
+    the relative one 0 (no limit)."""
+    import numpy as np
+
+    from pfem_dolfinx.analysis.stepping import motion_ratio
+
+    X, dt, v = _cells(), 1e-7, np.array([2.4, -1.8])  # |v| = 3 m/s
+    du = np.broadcast_to(v * dt, X.shape).copy()
+    h = _mean_edge(X)
+    assert motion_ratio(du, X, dt) == pytest.approx(3.0 / h.min(), rel=1e-12)
+    assert motion_ratio(du, X, dt, relative=True) == pytest.approx(0.0, abs=1e-9 * 3.0 / h.min())
+
+
+def test_the_relative_motion_of_a_uniform_shear_is_the_shear_rate_times_the_reach():
+    """Simple shear at rate γ̇ on top of a translation: node i moves γ̇ Δt (y_i − y̅) along x
+    relative to the mean, so the relative ratio is γ̇ max_i |y_i − y̅| / h per cell — whatever
+    the translation; the absolute ratio grows with it."""
+    import numpy as np
+
+    from pfem_dolfinx.analysis.stepping import motion_ratio
+
+    X, dt, gamma = _cells(), 1e-7, 1e5
+    h = _mean_edge(X)
+    shear = np.zeros_like(X)
+    shear[..., 0] = gamma * dt * X[..., 1]
+    reach = np.abs(X[..., 1] - X[..., 1].mean(axis=1, keepdims=True)).max(axis=1)
+    expected = float(np.max(gamma * reach / h))
+    for v in (0.0, 3.0, 30.0):
+        du = shear + np.array([v * dt, 0.0])
+        assert motion_ratio(du, X, dt, relative=True) == pytest.approx(expected, rel=1e-9)
+    assert motion_ratio(shear + np.array([30.0 * dt, 0.0]), X, dt) > 10 * expected
