@@ -401,9 +401,27 @@ class PfemAnalysis:
         nodes = mesh.domain.geometry.dofmaps[0][: mesh.step.n_cells]
         X = mesh.domain.geometry.x[nodes][:, :, :2]
         relative = self.scene.time.motion_limit == "relative"
-        ratio = self.comm.allreduce(motion_ratio(du[nodes], X, dt, relative=relative), op=MPI.MAX)
+        at_body = self._cells_at_a_body(mesh, nodes, X) if relative else None
+        ratio = self.comm.allreduce(
+            motion_ratio(du[nodes], X, dt, relative=relative, absolute_at=at_body), op=MPI.MAX
+        )
         limit = self.scene.time.motion_fraction / ratio if ratio > 0 else math.inf
         return min(self.dt_max, limit)
+
+    def _cells_at_a_body(self, mesh: MeshContext, nodes: np.ndarray, X: np.ndarray) -> np.ndarray:
+        """The cells with a node closer to a rigid body than the cell's mean edge at the end of
+        the step (from the converged contact solve; none without one)."""
+        contact = getattr(self.solved, "contact", None)
+        at = np.zeros(len(nodes), dtype=bool)
+        if contact is None or not contact.results:
+            return at
+        gap = np.full(mesh.step.V.dofmap.index_map.size_local
+                      + mesh.step.V.dofmap.index_map.num_ghosts, np.inf)  # fmt: skip
+        for r in contact.results.values():
+            gap[contact.blocks] = np.minimum(gap[contact.blocks], r.gap)
+        h = (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
+             + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
+        return gap[mesh.step.node_to_block(nodes)].min(axis=1) < h
 
     def _after_step(self, step: int, t: float, dt_next: float) -> None:
         run = self.run_state

@@ -49,7 +49,14 @@ def error_limited_step(dt: float, error: float, tolerance: float) -> float:
     return dt * max(ERROR_SHRINK, ERROR_SAFETY * tolerance / error)
 
 
-def motion_ratio(du: np.ndarray, X: np.ndarray, dt: float, *, relative: bool = False) -> float:
+def motion_ratio(
+    du: np.ndarray,
+    X: np.ndarray,
+    dt: float,
+    *,
+    relative: bool = False,
+    absolute_at: np.ndarray | None = None,
+) -> float:
     """max over cells of (motion of its nodes per unit time) / (its mean edge), the rate the
     motion limit of docs/model.md §5.7 divides ``time.motion_fraction`` by: the next Δt is
     ``fraction / ratio``.
@@ -61,8 +68,12 @@ def motion_ratio(du: np.ndarray, X: np.ndarray, dt: float, *, relative: bool = F
         relative: Measure each node's displacement relative to the mean of its cell's (the
             motion that distorts or turns the cell; ``time.motion_limit = "relative"``) instead
             of the whole displacement (``"absolute"``).
+        absolute_at: With ``relative``, the cells (a mask) whose whole displacement counts
+            all the same: those at a body, whose nodes slide along it.
     """
     d = du - du.mean(axis=1, keepdims=True) if relative else du
+    if relative and absolute_at is not None:
+        d = np.where(np.asarray(absolute_at, dtype=bool)[:, None, None], du, d)
     speed = np.linalg.norm(d, axis=2).max(axis=1) / dt
     h = (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
          + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip

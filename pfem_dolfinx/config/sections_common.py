@@ -190,8 +190,8 @@ class TimeSection:
         "its nodes over a step (every particle moves at most that fraction of its local "
         "spacing); 'relative', the displacement of its nodes relative to their mean, the "
         "motion that distorts or turns it (a cell carried along with the chip is not limited), "
-        "so that Δt follows the tool's motion fraction where the chip flows without distorting "
-        "its cells (docs/model.md §5.7).",
+        "except in the cells at a rigid body (a node closer to it than the cell's mean edge), "
+        "whose nodes slide along it and keep the absolute limit (docs/model.md §5.7).",
         source="docs/parallel.md (what each costs and changes)",
         choices=("absolute", "relative"),
         kinds=("upsetting", "cutting"),

@@ -247,3 +247,23 @@ def test_the_relative_motion_of_a_uniform_shear_is_the_shear_rate_times_the_reac
         du = shear + np.array([v * dt, 0.0])
         assert motion_ratio(du, X, dt, relative=True) == pytest.approx(expected, rel=1e-9)
     assert motion_ratio(shear + np.array([30.0 * dt, 0.0]), X, dt) > 10 * expected
+
+
+def test_cells_at_a_body_keep_the_absolute_limit_under_the_relative_one():
+    """``absolute_at``: the cells at a body count their whole displacement (nodes that slide
+    along the tool), the others only the relative one; so a translation limits exactly the
+    marked cells."""
+    import numpy as np
+
+    from pfem_dolfinx.analysis.stepping import motion_ratio
+
+    X, dt = _cells(), 1e-7
+    h = _mean_edge(X)
+    du = np.broadcast_to(np.array([3.0 * dt, 0.0]), X.shape).copy()
+    at = np.zeros(len(X), dtype=bool)
+    at[[3, 7]] = True
+    expected = 3.0 / h[at].min()
+    assert motion_ratio(du, X, dt, relative=True, absolute_at=at) == pytest.approx(
+        expected, rel=1e-12
+    )
+    assert motion_ratio(du, X, dt, absolute_at=at) == pytest.approx(3.0 / h.min(), rel=1e-12)
