@@ -51,7 +51,13 @@ from pfem_dolfinx.analysis.interrupt import Interrupt
 from pfem_dolfinx.analysis.output import RunOutput
 from pfem_dolfinx.analysis.problem import Component, PfemProblem, RemeshPlan, StepSolve
 from pfem_dolfinx.analysis.progress import Progress
-from pfem_dolfinx.analysis.stepping import StepResult, error_limited_step, march, motion_ratio
+from pfem_dolfinx.analysis.stepping import (
+    StepResult,
+    error_limited_step,
+    march,
+    mean_edge,
+    motion_ratio,
+)
 from pfem_dolfinx.analysis.summary import shared_summary
 from pfem_dolfinx.errors import RunFailed, StepFailed
 from pfem_dolfinx.fe.parallel import (
@@ -419,9 +425,7 @@ class PfemAnalysis:
                       + mesh.step.V.dofmap.index_map.num_ghosts, np.inf)  # fmt: skip
         for r in contact.results.values():
             gap[contact.blocks] = np.minimum(gap[contact.blocks], r.gap)
-        h = (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
-             + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
-        return gap[mesh.step.node_to_block(nodes)].min(axis=1) < h
+        return gap[mesh.step.node_to_block(nodes)].min(axis=1) < mean_edge(X)
 
     def _after_step(self, step: int, t: float, dt_next: float) -> None:
         run = self.run_state

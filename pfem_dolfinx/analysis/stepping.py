@@ -75,9 +75,13 @@ def motion_ratio(
     if relative and absolute_at is not None:
         d = np.where(np.asarray(absolute_at, dtype=bool)[:, None, None], du, d)
     speed = np.linalg.norm(d, axis=2).max(axis=1) / dt
-    h = (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
-         + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
-    return float(np.max(speed / h, initial=0.0))
+    return float(np.max(speed / mean_edge(X), initial=0.0))
+
+
+def mean_edge(X: np.ndarray) -> np.ndarray:
+    """The mean edge length of each triangle, ``X`` its nodes' positions, shape (cells, 3, 2)."""
+    return (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
+            + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
 
 
 @dataclass(frozen=True)

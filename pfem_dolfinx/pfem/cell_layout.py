@@ -54,7 +54,7 @@ class CellLayout:
         widths = [w for _, w in self.fields]
         return {name: sum(widths[:k]) for k, (name, _) in enumerate(self.fields)}
 
-    @property
+    @cached_property
     def width(self) -> int:
         """Width of the block."""
         return sum(w for _, w in self.fields)
