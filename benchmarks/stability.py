@@ -4,6 +4,8 @@
     .venv/bin/python benchmarks/stability.py --random 50 --seed 1 --jobs 2   # the campaign
     .venv/bin/python benchmarks/stability.py --random 10 --seed 3 --travel-roots 6 --jobs 2
                                                      # longer cuts (docs/stability.md)
+    .venv/bin/python benchmarks/stability.py --set 'remesh.rebuild="on-demand"' --jobs 2
+                                                     # the same cuts with an option
 
 The hard cases: each of ``pfem_dolfinx.studies.stability.STABILITY_CASES`` on the coarse test-2
 cut, 0.25 mm of tool travel. The campaign: ``N`` cuts drawn uniformly from
@@ -15,6 +17,10 @@ steps, cut-backs, Newton iterations per step, the steady forces, the energy resi
 smallest cell area and the wall time; then the count of each outcome. Exit 1 when any cut did
 not finish. The same checks are the tests of tests/integration/test_stability.py.
 
+``--set KEY=VALUE`` (repeatable) adds a scene override to every cut (an option under test; its
+runs go to a folder of their own, the usual one with ``_set<hash of the overrides>`` appended,
+and no table is written for them).
+
 ``--write-docs`` reruns every cut (it implies ``--force``: a table must come from runs of the
 present code) and writes the table into docs/stability.md with the command, the date and the
 code version (benchmarks/doc_tables.py): the hard cases, the campaign (``--random 50 --seed 1``)
@@ -25,6 +31,7 @@ results-stability`` runs the three).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import math
 import sys
@@ -100,7 +107,12 @@ def main() -> None:
     p.add_argument("--force", action="store_true", help="rerun cuts already finished")
     p.add_argument("--write-docs", action="store_true",
                    help="rerun every cut and write the table into docs/stability.md")  # fmt: skip
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="KEY=VALUE",
+                   help="a scene override of every cut (repeatable)")  # fmt: skip
     args = p.parse_args()
+    if args.write_docs and args.sets:
+        p.error("--write-docs: the tables of docs/stability.md are of the shipped defaults "
+                "(no --set)")  # fmt: skip
     key = (args.random, args.seed if args.random else None, args.travel_roots)
     if args.write_docs and key not in DOC_TABLES:
         p.error("--write-docs: docs/stability.md holds the tables of no --random, of --random 50 "
@@ -118,6 +130,11 @@ def main() -> None:
         jobs = [(DEMO, f"case{k}", [*STABILITY_TRAVEL, *o])
                 for k, o in enumerate(STABILITY_CASES.values())]  # fmt: skip
         labels = list(STABILITY_CASES)
+    if args.sets:  # an option under test: its own folder, keyed by the overrides
+        key_hash = hashlib.sha1("\n".join(args.sets).encode()).hexdigest()[:8]
+        out = out.with_name(f"{out.name}_set{key_hash}")
+        jobs = [(scene, name, [*o, *args.sets]) for scene, name, o in jobs]
+        print("with " + " ".join(f"--set {s}" for s in args.sets), flush=True)
     summaries = run_jobs(out, jobs, force=args.force or args.write_docs, parallel=args.jobs,
                          timeout_s=args.timeout, executor=args.executor)  # fmt: skip
     (out / "campaign.json").write_text(json.dumps(

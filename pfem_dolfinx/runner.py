@@ -27,6 +27,7 @@ from typing import Any
 from pfem_dolfinx import config, problems
 from pfem_dolfinx.analysis import checkpoints
 from pfem_dolfinx.analysis.output import _jsonable
+from pfem_dolfinx.config.sections_workpiece import REBUILD_KEYS
 from pfem_dolfinx.errors import InputError, RunFailed
 
 log = logging.getLogger("pfem_dolfinx")
@@ -163,14 +164,16 @@ def checkpoint_rows(scene: config.Scene, out: Path) -> int:
 
         def physics(s: config.Scene) -> config.Scene:  # the component's columns stay
             out = dataclasses.replace(scene.output, component=s.output.component)
+            rebuild = {k: getattr(scene.remesh, k) for k in REBUILD_KEYS}
             return dataclasses.replace(s, cut=dataclasses.replace(s.cut, length_m=0.0), output=out,
-                                       time=scene.time)  # fmt: skip
+                                       time=scene.time,
+                                       remesh=dataclasses.replace(s.remesh, **rebuild))  # fmt: skip
 
         if physics(config.load(saved)) != physics(scene):
             raise InputError(
                 f"--restart: expected the scene of the checkpointed run ({saved}; only "
-                f"cut.length_m, the [time] keys and the [output] keys but output.component may "
-                f"change)"
+                f"cut.length_m, the [time] keys, the [output] keys but output.component, and "
+                f"remesh.rebuild, remesh.every_steps and remesh.keep_* may change)"
             )
     return int(json.loads(path.read_text(encoding="utf-8"))["step"])
 

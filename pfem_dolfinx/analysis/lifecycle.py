@@ -17,7 +17,9 @@ predict         temperature of the return map; the first Newton iterate (:meth:`
 solve           the problem's mechanics, the fold and finite-stress checks, the heat on the
                 configuration of t_{n+1} (:meth:`_attempt`); a failure is cut back by the march
 accept          commit heat and mechanics, the ledger, counters, motion limit (:meth:`_accept`)
-remesh          every ``remesh.every_steps`` steps: the remesh-and-transfer cycle
+remesh          every ``remesh.every_steps`` steps, or when the moved mesh needs it
+                (``remesh.rebuild = "on-demand"``, :mod:`~pfem_dolfinx.pfem.rebuild`): the
+                remesh-and-transfer cycle
                 (:func:`~pfem_dolfinx.pfem.workpiece.remesh_workpiece`); a rescue remesh after
                 repeated failures of one step (:meth:`_restore`)
 output          the row of forces.csv, the field series, checkpoints (:meth:`_output`)
@@ -64,11 +66,13 @@ from pfem_dolfinx.fe.parallel import (
     NodeMap,
     gather_cell_data,
     gather_nodal,
+    gather_positions,
     scatter_nodal,
 )
 from pfem_dolfinx.fe.timing import Timers
 from pfem_dolfinx.materials import MaterialState
 from pfem_dolfinx.pfem.mesh_context import MeshContext, MeshFactory, MeshSettings
+from pfem_dolfinx.pfem.rebuild import RebuildCriteria
 from pfem_dolfinx.pfem.state import RunState
 from pfem_dolfinx.pfem.workpiece import boundary_folds, remesh_workpiece
 from pfem_dolfinx.physics.heat import HeatForms
@@ -149,6 +153,14 @@ class PfemAnalysis:
                                     self.timers)  # fmt: skip
         self.solved: StepSolve | None = None
         self.run_state: RunState | None = None
+        rm = scene.remesh
+        self._checkpoint_due = False
+        #: The on-demand rebuild test (None: every remesh.every_steps steps).
+        self.rebuild = (
+            RebuildCriteria(rm.keep_quality_ratio, rm.keep_max_stretch, rm.keep_max_steps,
+                            self.comm)
+            if rm.rebuild == "on-demand" and problem.remeshing else None
+        )  # fmt: skip
 
     # --------------------------------------------------------------------------------------
     # initialize
@@ -272,6 +284,8 @@ class PfemAnalysis:
     def _attempt(self, t: float, dt: float) -> StepResult:
         problem, run, timers = self.problem, self.run_state, self.timers
         mesh = run.mesh
+        if self.rebuild is not None:  # a new mesh is the reference of the rebuild test
+            self.rebuild.bind(mesh, _cell_positions(mesh))
         mesh.begin_attempt()
         if problem.predictor == "velocity":
             mesh.predict(dt)
@@ -368,9 +382,9 @@ class PfemAnalysis:
                 run.lu_own_time_s = mesh.step.time_linear_solve(own_options=True)
         counters.failures_in_a_row = 0
         run.t = t
-        run.remeshed_last = (
-            problem.remeshing and len(run.history) % self.scene.remesh.every_steps == 0
-        )
+        # the last step always ends on a new mesh: its checkpoint, and the same final state as
+        # a rebuild every step
+        run.remeshed_last = problem.remeshing and (self._rebuild_due(t) or run.stop)
         if run.remeshed_last:
             with timers("remesh_and_transfer"):
                 self._remesh(t, rescue=False)
@@ -398,14 +412,39 @@ class PfemAnalysis:
         if self.run_state.history:  # the row of the step that remeshed (the last converged)
             self.run_state.history[-1].update(values)
 
+    def _rebuild_due(self, t: float) -> bool:
+        """Whether the converged step ends with a new mesh: every ``remesh.every_steps`` steps,
+        or on demand when a criterion of :class:`~pfem_dolfinx.pfem.rebuild.RebuildCriteria`
+        holds for the moved mesh (the reasons counted in ``run.counters.rebuilds``)."""
+        run = self.run_state
+        if self.rebuild is None:
+            return len(run.history) % self.scene.remesh.every_steps == 0
+        split_at = self.problem.remesh_plan(t, rescue=False).split_at
+
+        def chords_crossed() -> bool:
+            x = gather_positions(run.mesh.domain)  # in the cloud's order (rank 0)
+            crossed = False
+            if self.comm.rank == 0:
+                seg = run.cloud.boundary_index()
+                points = split_at(x[seg[:, 0]], x[seg[:, 1]])
+                crossed = bool(np.any(np.isfinite(points[:, 0])))
+            return bool(self.comm.bcast(crossed, root=0))
+
+        why = self.rebuild.reason(_cell_positions(run.mesh),
+                                  chords_crossed if split_at is not None else None)  # fmt: skip
+        if why is None:
+            return False
+        run.counters.rebuilds[why] = run.counters.rebuilds.get(why, 0) + 1
+        return True
+
     def _motion_limit(self, mesh: MeshContext, dt: float) -> float:
         """Largest next Δt: each cell's nodes move at most ``time.motion_fraction`` of its mean
         edge (its local spacing) at this step's velocity — their whole displacement
         (``time.motion_limit = "absolute"``) or their displacement relative to its mean
         (``"relative"``)."""
         du = mesh.step.displacement_increment()[:, :2]
-        nodes = mesh.domain.geometry.dofmaps[0][: mesh.step.n_cells]
-        X = mesh.domain.geometry.x[nodes][:, :, :2]
+        nodes = _cell_nodes(mesh)
+        X = _cell_positions(mesh, nodes)
         relative = self.scene.time.motion_limit == "relative"
         at_body = self._cells_at_a_body(mesh, nodes, X) if relative else None
         ratio = self.comm.allreduce(
@@ -429,9 +468,14 @@ class PfemAnalysis:
 
     def _after_step(self, step: int, t: float, dt_next: float) -> None:
         run = self.run_state
-        if not self.problem.checkpoints or not run.remeshed_last:
-            return  # a checkpoint rebuilds the mesh from the cloud: right after a remesh only
-        if step % self.scene.output.checkpoint_every == 0 or run.stop:
+        if not self.problem.checkpoints:
+            return
+        if step % self.scene.output.checkpoint_every == 0:
+            self._checkpoint_due = True
+        # a checkpoint rebuilds the mesh from the cloud: right after a remesh only, the first
+        # one at or after a due step (a mesh kept on demand, or remesh.every_steps > 1)
+        if run.remeshed_last and (self._checkpoint_due or run.stop):
+            self._checkpoint_due = False
             with self.timers("checkpoint"):
                 checkpoints.write(
                     self.output.directory, self._checkpoint(t, dt_next, step), self.comm
@@ -501,3 +545,15 @@ class PfemAnalysis:
         out["lu_factor_solve_s"] = run.lu_time_s
         out["lu_factor_solve_solver_options_s"] = run.lu_own_time_s
         return out
+
+
+def _cell_nodes(mesh: MeshContext) -> np.ndarray:
+    """The geometry nodes of the mesh's cells on this rank (cells, 3)."""
+    return mesh.domain.geometry.dofmaps[0][: mesh.step.n_cells]
+
+
+def _cell_positions(mesh: MeshContext, nodes: np.ndarray | None = None) -> np.ndarray:
+    """The node positions of the mesh's cells on this rank (cells, 3, 2); ``nodes``: their
+    :func:`_cell_nodes`, if at hand."""
+    nodes = _cell_nodes(mesh) if nodes is None else nodes
+    return mesh.domain.geometry.x[nodes][:, :, :2]

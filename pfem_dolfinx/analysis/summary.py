@@ -69,6 +69,7 @@ def shared_summary(
         "min_cell_area_m2": run.counters.min_cell_area_m2,
         "max_penetration_m": run.counters.max_penetration_m,
         "remeshes": run.counters.remeshes,
+        "rebuild_reasons": dict(run.counters.rebuilds),
         "cutbacks": cutbacks,
         "newton_iterations_mean": float(np.mean([r["newton_iterations"] for r in h])),
     }

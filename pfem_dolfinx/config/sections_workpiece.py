@@ -116,11 +116,48 @@ class LoadingSection:
     )
 
 
+#: The keys of when the mesh is rebuilt, which a restart may change (a checkpoint is the state
+#: right after a rebuild).
+REBUILD_KEYS = (
+    "every_steps", "rebuild", "keep_quality_ratio", "keep_max_stretch", "keep_max_steps",
+)  # fmt: skip
+
+
 @dataclass(frozen=True)
 class RemeshSection:
     """PFEM remeshing (docs/model.md §7); used when physics.remeshing is on."""
 
-    every_steps: int = _f(1, "Remesh every N converged steps.", ge=1)
+    every_steps: int = _f(1, "Remesh every N converged steps (with rebuild = 'every-step').", ge=1)
+    rebuild: str = _f(
+        "every-step",
+        "When the mesh is rebuilt: 'every-step' (every remesh.every_steps converged steps, the "
+        "design's PFEM) or 'on-demand' (the mesh moves with the material and is rebuilt when a "
+        "cell's quality or an edge's length has changed too much since its build, a rigid body "
+        "reaches across a boundary segment, or after remesh.keep_max_steps steps). See "
+        "docs/pfem.md, 'Rebuilding on demand'.",
+        choices=("every-step", "on-demand"),
+    )
+    keep_quality_ratio: float = _f(
+        0.6,
+        "On demand: rebuild when a cell's quality 4√3A/Σl² falls below this fraction of its "
+        "quality at the mesh's build.",
+        source="our choice, docs/pfem.md (measured on test 2)",
+        gt=0.0,
+        lt=1.0,
+    )
+    keep_max_stretch: float = _f(
+        1.3,
+        "On demand: rebuild when an edge is longer, or shorter, than at the mesh's build by this "
+        "factor (the size metric inserts at insert_factor, removes at remove_factor).",
+        source="our choice, docs/pfem.md (measured on test 2)",
+        gt=1.0,
+    )
+    keep_max_steps: int = _f(
+        12,
+        "On demand: the most converged steps a mesh is kept.",
+        source="our choice, docs/pfem.md (measured on test 2)",
+        ge=1,
+    )
     mode: str = _f(
         "cdt",
         "Boundary recovery: 'cdt' (constrained Delaunay with the previous boundary edges, the "

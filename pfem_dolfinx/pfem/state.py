@@ -53,6 +53,8 @@ class Counters:
         max_temperature_K: Highest temperature met (the initial one without heat).
         solidus_travel_m: Tool travel at which the temperature first exceeded the solidus.
         failures_in_a_row: Failed attempts of the current step.
+        rebuilds: With ``remesh.rebuild = "on-demand"``, the rebuilds by their reason
+            (:data:`~pfem_dolfinx.pfem.rebuild.REASONS`).
     """
 
     remeshes: int = 0
@@ -62,6 +64,7 @@ class Counters:
     max_temperature_K: float = math.nan
     solidus_travel_m: float | None = None
     failures_in_a_row: int = 0
+    rebuilds: dict[str, int] = dataclasses.field(default_factory=dict)
 
 
 @dataclasses.dataclass

@@ -79,5 +79,9 @@ def test_a_restart_keeps_the_component(plugin_cut):
     # the time-step controls may change on a restart too
     stepped = config.load(DEMO, [*QUIET, *PLUGINS, 'time.motion_limit="relative"'])
     assert checkpoint_rows(stepped, out) == rows.size
-    with pytest.raises(InputError, match="but output.component may change"):
+    # and when the mesh is rebuilt (a checkpoint is a state right after a rebuild)
+    kept = config.load(DEMO, [*QUIET, *PLUGINS, 'remesh.rebuild="on-demand"',
+                              "remesh.keep_max_steps=4"])  # fmt: skip
+    assert checkpoint_rows(kept, out) == rows.size
+    with pytest.raises(InputError, match="but output.component, and remesh.rebuild"):
         checkpoint_rows(config.load(DEMO, [*QUIET, f"case.problem='{PROBLEM}'"]), out)

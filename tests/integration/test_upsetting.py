@@ -69,6 +69,34 @@ def test_frictionless_force_follows_homogeneous_solution(tmp_path):
     assert max(abs(r["Ff_N"]) for r in rows) < 1e-6 * rows[-1]["Fc_N"]  # frictionless
 
 
+@pytest.mark.serial
+def test_a_mesh_rebuilt_on_demand_follows_the_homogeneous_solution(tmp_path):
+    """``remesh.rebuild = "on-demand"`` on the frictionless block: the flow is homogeneous, so
+    every cell is stretched by diag(h_b/h, h/h_b) since its mesh's build at height h_b, and the
+    platen's and the free sides' edges (horizontal and vertical) are the first to leave the
+    stretch band: a rebuild each time the height falls by the factor 1/s (s =
+    keep_max_stretch), ⌊ln 0.3 / ln(1/s)⌋ = 4 of them to 70 % (s = 1.3), none for quality (the
+    right-isosceles cell keeps 0.88 of its quality at that stretch). The force stays within the
+    2 % of the every-step test."""
+    overrides = ["mesh.size_m=1.25e-3", "time.motion_fraction=0.1", "physics.remeshing=true",
+                 'remesh.rebuild="on-demand"', "remesh.keep_max_stretch=1.3",
+                 "remesh.keep_max_steps=100000"]  # fmt: skip
+    summary, rows = _run(tmp_path / "out", overrides)
+    s = config.load(CASE, overrides)
+    h0, b0, depth = s.workpiece.height_m, s.workpiece.width_m, s.workpiece.depth_m
+    heights = [h0] + [r["height_m"] for r in rows]
+    times = [0.0] + [r["time_s"] for r in rows]
+    ref = homogeneous_compression(
+        materials.for_scene(s.material), heights=heights, times=times, width0=b0, T_K=293.15
+    )
+    force_ref = ref["force_per_depth"][1:] * depth
+    rel = (np.array([r["Fc_N"] for r in rows]) - force_ref) / force_ref
+    reduction = 1.0 - np.asarray(heights[1:]) / h0
+    assert np.max(np.abs(rel[reduction >= 0.05])) <= 0.02
+    assert summary["rebuild_reasons"] == {"stretch": int(np.log(0.3) / np.log(1 / 1.3))}
+    assert summary["remeshes"] == 4 + 1  # and the last step's, for its checkpoint and state
+
+
 @pytest.mark.slow
 @pytest.mark.serial
 def test_sticking_folds_onto_platens_without_inversion_or_mass_loss(tmp_path):
