@@ -15,7 +15,8 @@ stage           what happens (function)
 initialize      compile the forms once, build the first mesh or read a checkpoint (:meth:`run`)
 predict         temperature of the return map; the first Newton iterate (:meth:`_attempt`)
 solve           the problem's mechanics, the fold and finite-stress checks, the heat on the
-                configuration of t_{n+1} (:meth:`_attempt`); a failure is cut back by the march
+                configuration of t_{n+1} and its ceiling (:func:`check_temperature`)
+                (:meth:`_attempt`); a failure is cut back by the march
 accept          commit heat and mechanics, the ledger, counters, motion limit (:meth:`_accept`)
 remesh          every ``remesh.every_steps`` steps, or when the moved mesh needs it
                 (``remesh.rebuild = "on-demand"``, :mod:`~pfem_dolfinx.pfem.rebuild`): the
@@ -83,11 +84,13 @@ __all__ = [
     "DT_MIN_FRACTION",
     "EASY_ITERATIONS",
     "MIN_AREA_RATIO",
+    "TEMPERATURE_CEILING",
     "Component",
     "PfemAnalysis",
     "PfemProblem",
     "RemeshPlan",
     "StepSolve",
+    "check_temperature",
 ]
 
 log = logging.getLogger("pfem_dolfinx")
@@ -108,6 +111,25 @@ DT_MIN_FRACTION = 1e-5
 #: With time.error_tolerance the first step is this fraction of the motion-limited Δt: the
 #: error control has no history yet, and the start (first contact, first yield) is a knee.
 ERROR_START = 0.1
+#: A converged step whose temperature exceeds this multiple of the solidus (in K) is no solution
+#: of the step: it is cut back like one that did not converge. 316L: 2 × 1648 K = 3023 °C, above
+#: the boiling point of iron; the model has no melting and warns from the solidus on, so no state
+#: it can represent comes near. Met after a rebuild on demand on test 2, where a Newton solve of
+#: 23 iterations "converged" to a cell at 4.5e9 °C; the cut-backs and the rescue remesh then went
+#: on through it (docs/pfem.md, "Rebuilding on demand").
+TEMPERATURE_CEILING = 2.0
+
+
+def check_temperature(max_temperature_K: float, solidus_C: float) -> None:
+    """Raise :class:`~pfem_dolfinx.errors.StepFailed` when a step's largest temperature is
+    beyond :data:`TEMPERATURE_CEILING` times the solidus (K), or not finite."""
+    ceiling = TEMPERATURE_CEILING * kelvin(solidus_C)
+    if not max_temperature_K <= ceiling:
+        raise StepFailed(
+            f"the temperature reached {max_temperature_K - ZERO_C_IN_K:.4g} °C, beyond "
+            f"{ceiling - ZERO_C_IN_K:.0f} °C ({TEMPERATURE_CEILING:g} × the solidus in K): not a "
+            f"solution of the step"
+        )
 
 
 class PfemAnalysis:
@@ -308,6 +330,8 @@ class PfemAnalysis:
         if mesh.heat is not None:
             with timers("heat"):
                 mesh.solve_heat_at_end(lambda: problem.solve_heat(mesh, solved, t, dt))
+            check_temperature(mesh.heat.max_temperature(),
+                              self.scene.material.solidus_temperature_C)  # fmt: skip
         return StepResult(iterations=solved.iterations)
 
     def _restore(self) -> None:
