@@ -91,7 +91,8 @@ class RebuildCriteria:
         worst_q = bool(np.any((q < self.quality_ratio * self._q0) | (q <= 0.0)))
         ratio = lengths / np.maximum(self._l0, 1e-300)
         stretched = bool(np.any((ratio > self.max_stretch) | (ratio < 1.0 / self.max_stretch)))
-        flags = self.comm.allreduce(np.array([worst_q, stretched], dtype=np.int64), op=MPI.MAX)
+        flags = np.array([worst_q, stretched], dtype=np.int64)
+        self.comm.Allreduce(MPI.IN_PLACE, flags, op=MPI.MAX)
         if flags[0]:
             return "quality"
         if flags[1]:

@@ -105,3 +105,22 @@ def test_the_chord_check_runs_only_when_the_cells_pass():
     crit.bind("mesh", EQUILATERAL)
     assert crit.reason(EQUILATERAL * 2.0, crossed) == "stretch" and not calls
     assert crit.reason(EQUILATERAL, crossed) == "chord" and calls == [1]
+
+
+@pytest.mark.mpi
+def test_every_rank_gives_the_reason_of_any_rank():
+    """The cells of a distributed mesh are each rank's own: a distortion on the last rank alone
+    is a reason on every rank (the collective reduction), and no distortion is none anywhere."""
+    comm = MPI.COMM_WORLD
+    X0 = _mesh(comm.rank)
+    for moved, expected in ((False, None), (True, "stretch")):
+        crit = RebuildCriteria(0.7, 1.25, 8, comm)
+        crit.bind("mesh", X0)
+        X = X0 * 2.0 if moved and comm.rank == comm.size - 1 else X0
+        assert crit.reason(X) == expected
+    crit = RebuildCriteria(0.7, 100.0, 8, comm)
+    crit.bind("mesh", X0)
+    X = X0.copy()
+    if comm.rank == comm.size - 1:
+        X[0] = X[0][::-1]
+    assert crit.reason(X) == "quality"
