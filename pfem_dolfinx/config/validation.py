@@ -235,6 +235,11 @@ def _check_consistency(scene: Scene) -> None:
         )
     if scene.physics.thermal_expansion and not scene.physics.thermal:
         raise InputError("physics.thermal_expansion: expected physics.thermal = true with it")
+    if scene.remesh.rebuild == "on-demand" and scene.remesh.every_steps != 1:
+        raise InputError(
+            f"remesh.every_steps: expected 1 with remesh.rebuild = 'on-demand' (the rebuilds are "
+            f"on demand; remesh.keep_max_steps caps them), got {scene.remesh.every_steps}"
+        )
     if scene.output.component:
         component_columns(scene.output.component)
     if scene.case.problem:

@@ -176,3 +176,13 @@ def test_cli_run_rejects_zero_threads(tmp_path):
 def test_cli_unknown_option_exit_2():
     proc = pfem("check", str(COOK), "--frobnicate")
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
+
+
+def test_a_fixed_cadence_with_rebuilds_on_demand_is_refused():
+    demo = ROOT / "cases" / "cutting_demo.toml"
+    with pytest.raises(InputError) as err:
+        scene.load(demo, ['remesh.rebuild="on-demand"', "remesh.every_steps=2"])
+    msg = str(err.value)
+    assert msg.startswith("remesh.every_steps: expected 1 with remesh.rebuild") and "\n" not in msg
+    for rebuild in ("every-step", "on-demand"):  # each alone is accepted
+        scene.load(demo, [f'remesh.rebuild="{rebuild}"'])
