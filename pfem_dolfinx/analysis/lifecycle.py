@@ -306,8 +306,8 @@ class PfemAnalysis:
     def _attempt(self, t: float, dt: float) -> StepResult:
         problem, run, timers = self.problem, self.run_state, self.timers
         mesh = run.mesh
-        if self.rebuild is not None:  # a new mesh is the reference of the rebuild test
-            self.rebuild.bind(mesh, _cell_positions(mesh))
+        if self.rebuild is not None and not self.rebuild.bound(mesh):
+            self.rebuild.bind(mesh, _cell_positions(mesh))  # a new mesh: the reference
         mesh.begin_attempt()
         if problem.predictor == "velocity":
             mesh.predict(dt)

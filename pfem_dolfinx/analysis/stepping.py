@@ -31,6 +31,7 @@ import numpy as np
 
 from pfem_dolfinx.errors import RunFailed, StepFailed
 from pfem_dolfinx.fe.snes import ConvergenceError
+from pfem_dolfinx.pfem.geometry import edge_lengths
 
 log = logging.getLogger("pfem_dolfinx")
 
@@ -80,8 +81,8 @@ def motion_ratio(
 
 def mean_edge(X: np.ndarray) -> np.ndarray:
     """The mean edge length of each triangle, ``X`` its nodes' positions, shape (cells, 3, 2)."""
-    return (np.linalg.norm(X[:, 1] - X[:, 0], axis=1) + np.linalg.norm(X[:, 2] - X[:, 1], axis=1)
-            + np.linalg.norm(X[:, 0] - X[:, 2], axis=1)) / 3.0  # fmt: skip
+    lengths = edge_lengths(X)
+    return (lengths[:, 0] + lengths[:, 1] + lengths[:, 2]) / 3.0
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ __all__ = [
     "ccw_cells",
     "cell_quality",
     "cell_quality_only",
+    "edge_lengths",
     "locate",
     "match_cells",
     "polygon_area",
@@ -179,6 +180,14 @@ def cell_quality_only(x: npt.NDArray[np.float64], cells: npt.ArrayLike) -> npt.N
     if _kernel_ok(x, c):
         return quality_only(x, c)
     return cell_quality(x, c)[0]
+
+
+def edge_lengths(X: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """The lengths of the edges 0→1, 1→2, 2→0 of triangles with node positions ``X``, shape
+    (cells, 3, 2) -> (cells, 3)."""
+    return np.stack([np.linalg.norm(X[:, 1] - X[:, 0], axis=1),
+                     np.linalg.norm(X[:, 2] - X[:, 1], axis=1),
+                     np.linalg.norm(X[:, 0] - X[:, 2], axis=1)], axis=1)  # fmt: skip
 
 
 def _edge_keys(e: npt.NDArray[np.int64]) -> tuple[npt.NDArray[np.int64], int]:

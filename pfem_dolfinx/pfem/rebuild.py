@@ -26,28 +26,27 @@ rank 0 with the gathered positions.
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 
 import numpy as np
 from mpi4py import MPI
+
+from pfem_dolfinx.pfem.geometry import cell_quality_only, edge_lengths
 
 __all__ = ["REASONS", "RebuildCriteria", "cell_shape"]
 
 #: The reasons of a rebuild, in the order they are tested.
 REASONS = ("steps", "quality", "stretch", "chord")
 
-SQRT3 = math.sqrt(3.0)
-
 
 def cell_shape(X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """The quality q = 4√3 A / Σ l² (signed: < 0 for an inverted cell) and the three edge
-    lengths of triangles with node positions ``X`` (cells, 3, 2)."""
-    e = X[:, [1, 2, 0]] - X  # edges 0→1, 1→2, 2→0
-    lengths = np.linalg.norm(e, axis=2)
-    area = 0.5 * (e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0])
-    q = 4.0 * SQRT3 * area / np.maximum((lengths * lengths).sum(axis=1), 1e-300)
-    return q, lengths
+    """The quality q = 4√3 A / Σ l² of the remesher (:func:`~pfem_dolfinx.pfem.geometry.
+    cell_quality_only`; signed: < 0 for an inverted cell) and the three edge lengths of
+    triangles with node positions ``X`` (cells, 3, 2)."""
+    m = X.shape[0]
+    x = np.ascontiguousarray(X.reshape(3 * m, 2), dtype=np.float64)
+    q = cell_quality_only(x, np.arange(3 * m, dtype=np.int64).reshape(m, 3))
+    return q, edge_lengths(X)
 
 
 @dataclasses.dataclass
@@ -70,10 +69,14 @@ class RebuildCriteria:
     _l0: np.ndarray | None = None
     kept: int = 0
 
+    def bound(self, mesh: object) -> bool:
+        """Whether ``mesh`` is the reference already."""
+        return mesh is self._mesh
+
     def bind(self, mesh: object, X: np.ndarray) -> None:
-        """Take ``mesh`` (its owned cells' node positions ``X``, (cells, 3, 2)) as the reference
-        if it is a new one; nothing for the mesh already bound."""
-        if mesh is self._mesh:
+        """Take ``mesh`` (its cells' node positions ``X``, (cells, 3, 2)) as the reference if it
+        is a new one; nothing for the mesh already bound."""
+        if self.bound(mesh):
             return
         self._mesh = mesh
         self._q0, self._l0 = cell_shape(X)

@@ -44,10 +44,9 @@ def _run(out: Path, overrides: list[str], comm=None) -> tuple[dict, list[dict[st
     return json.loads((out / "summary.json").read_text()), _rows(out)
 
 
-@pytest.mark.serial
-def test_frictionless_force_follows_homogeneous_solution(tmp_path):
-    overrides = ["mesh.size_m=1.25e-3", "time.motion_fraction=0.1", "physics.remeshing=true"]
-    summary, rows = _run(tmp_path / "out", overrides)
+def _homogeneous(overrides: list[str], rows: list[dict]) -> tuple[np.ndarray, np.ndarray]:
+    """The platen force of one material point driven through the run's height history, and the
+    height reduction, at each row."""
     s = config.load(CASE, overrides)
     h0, b0, depth = s.workpiece.height_m, s.workpiece.width_m, s.workpiece.depth_m
     heights = [h0] + [r["height_m"] for r in rows]
@@ -55,8 +54,14 @@ def test_frictionless_force_follows_homogeneous_solution(tmp_path):
     ref = homogeneous_compression(
         materials.for_scene(s.material), heights=heights, times=times, width0=b0, T_K=293.15
     )
-    force_ref = ref["force_per_depth"][1:] * depth
-    reduction = 1.0 - np.asarray(heights[1:]) / h0
+    return ref["force_per_depth"][1:] * depth, 1.0 - np.asarray(heights[1:]) / h0
+
+
+@pytest.mark.serial
+def test_frictionless_force_follows_homogeneous_solution(tmp_path):
+    overrides = ["mesh.size_m=1.25e-3", "time.motion_fraction=0.1", "physics.remeshing=true"]
+    summary, rows = _run(tmp_path / "out", overrides)
+    force_ref, reduction = _homogeneous(overrides, rows)
     assert reduction[-1] == pytest.approx(0.7, abs=1e-12)
     for target in np.arange(0.1, 0.71, 0.1):
         i = int(np.argmin(np.abs(reduction - target)))
@@ -82,16 +87,8 @@ def test_a_mesh_rebuilt_on_demand_follows_the_homogeneous_solution(tmp_path):
                  'remesh.rebuild="on-demand"', "remesh.keep_max_stretch=1.3",
                  "remesh.keep_max_steps=100000"]  # fmt: skip
     summary, rows = _run(tmp_path / "out", overrides)
-    s = config.load(CASE, overrides)
-    h0, b0, depth = s.workpiece.height_m, s.workpiece.width_m, s.workpiece.depth_m
-    heights = [h0] + [r["height_m"] for r in rows]
-    times = [0.0] + [r["time_s"] for r in rows]
-    ref = homogeneous_compression(
-        materials.for_scene(s.material), heights=heights, times=times, width0=b0, T_K=293.15
-    )
-    force_ref = ref["force_per_depth"][1:] * depth
+    force_ref, reduction = _homogeneous(overrides, rows)
     rel = (np.array([r["Fc_N"] for r in rows]) - force_ref) / force_ref
-    reduction = 1.0 - np.asarray(heights[1:]) / h0
     assert np.max(np.abs(rel[reduction >= 0.05])) <= 0.02
     assert summary["rebuild_reasons"] == {"stretch": int(np.log(0.3) / np.log(1 / 1.3))}
     assert summary["remeshes"] == 4 + 1  # and the last step's, for its checkpoint and state
